@@ -1,0 +1,157 @@
+"""``gear-vib``: the command line for people without ROS experience.
+
+Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.params`):
+``--params-file F`` reads a ROS 2 parameter YAML file (``config/gear_pair.yaml``) and
+``-p name:=value`` overrides one parameter, with the same syntax as ``ros2 run``.
+
+    gear-vib stiffness [--params-file F] [-p name:=value ...] [--json] [--table3]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from .params import ParameterError, load_params_file, parse_overrides, resolve
+
+__all__ = ['main', 'build_parser', 'params_from_args']
+
+
+def _add_param_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--params-file', metavar='F', action='append', default=[],
+                        help='ROS 2 parameter YAML file (may be given more than once)')
+    parser.add_argument('-p', '--param', metavar='NAME:=VALUE', action='append', default=[],
+                        dest='params', help='set one parameter, as ros2 run -p does')
+
+
+def params_from_args(args: argparse.Namespace, node_name: str | None = None) -> dict[str, Any]:
+    """Defaults, then each --params-file in order, then the -p overrides, all checked."""
+    base: dict[str, Any] = {}
+    for path in args.params_file:
+        base.update(load_params_file(path, node_name))
+    return resolve(parse_overrides(args.params), base)
+
+
+# -- stiffness --------------------------------------------------------------------------
+def _stiffness_report(values: dict[str, Any], points_per_mesh: int,
+                      with_table3: bool) -> dict[str, Any]:
+    from .geometry import GearPair
+    from .stiffness import Crack, MeshStiffness, summarize_pair
+
+    pair = GearPair.from_params(values)
+    model = MeshStiffness(pair, Crack.from_params(values))
+    cracked = not model.crack.is_healthy
+    curve = model.curve(points_per_mesh)
+    single = summarize_pair(model, cracked)
+    report: dict[str, Any] = {
+        'contact_ratio': pair.contact_ratio,
+        'mesh_frequency_hz': pair.mesh_frequency_hz(values['pinion_speed_rpm']),
+        'cracked': cracked,
+        'single_pair': {'min': single.min, 'max': single.max, 'mean': single.mean,
+                        'single_contact_min': single.single_min,
+                        'single_contact_mean': single.single_mean},
+        'mesh': {'min': float(curve.total.min()), 'max': float(curve.total.max()),
+                 'mean': float(curve.total.mean())},
+        'points_per_mesh': points_per_mesh,
+        'geometry_mm': {
+            'pinion_base_radius': pair.pinion.base_radius * 1e3,
+            'gear_base_radius': pair.gear.base_radius * 1e3,
+            'pinion_root_radius': pair.pinion.root_radius * 1e3,
+            'gear_root_radius': pair.gear.root_radius * 1e3,
+            'base_pitch': pair.base_pitch * 1e3,
+            'path_of_contact': pair.path_length * 1e3,
+        },
+    }
+    if cracked:
+        healthy = summarize_pair(model, False)
+        report['single_pair_healthy'] = {'min': healthy.min, 'max': healthy.max,
+                                         'mean': healthy.mean}
+    if with_table3:
+        from .paper import table3
+        report['table3'] = [{
+            'case': r.case.name, 'fem': r.case.fem, 'paper': r.case.paper, 'ours': r.ours,
+            'fem_ratio': r.fem_ratio, 'paper_ratio': r.paper_ratio, 'ours_ratio': r.ours_ratio,
+            'ours_single_contact_mean': r.summary.single_mean, 'ours_path_min': r.summary.min,
+            'ours_path_mean': r.summary.mean} for r in table3(values)]
+    return report
+
+
+def _print_stiffness(report: dict[str, Any]) -> None:
+    g = report['geometry_mm']
+    print(f"contact ratio        {report['contact_ratio']:.4f}")
+    print(f"mesh frequency       {report['mesh_frequency_hz']:.2f} Hz")
+    print(f"base radii           {g['pinion_base_radius']:.4f} / {g['gear_base_radius']:.4f} mm"
+          f"   root radii {g['pinion_root_radius']:.4f} / {g['gear_root_radius']:.4f} mm")
+    print(f"base pitch           {g['base_pitch']:.4f} mm   path of contact "
+          f"{g['path_of_contact']:.4f} mm")
+    label = 'cracked pinion tooth' if report['cracked'] else 'healthy'
+    sp, ms = report['single_pair'], report['mesh']
+    print(f"single pair ({label}), N/m: min {sp['min']:.4e}  max {sp['max']:.4e}  "
+          f"mean {sp['mean']:.4e}")
+    print(f"   single-contact zone:        min {sp['single_contact_min']:.4e}  "
+          f"mean {sp['single_contact_mean']:.4e}")
+    if 'single_pair_healthy' in report:
+        h = report['single_pair_healthy']
+        print(f"single pair (healthy), N/m:    min {h['min']:.4e}  max {h['max']:.4e}  "
+              f"mean {h['mean']:.4e}")
+    print(f"mesh over a revolution, N/m:   min {ms['min']:.4e}  max {ms['max']:.4e}  "
+          f"mean {ms['mean']:.4e}   ({report['points_per_mesh']} points per mesh period)")
+    if 'table3' in report:
+        print('\nTable 3: stiffness of one tooth pair, N/m (ours: minimum over the '
+              'single-tooth-contact zone)')
+        print(f"{'case':34s} {'FEM':>9s} {'paper':>9s} {'ours':>9s}  "
+              f"{'FEM/h':>6s} {'paper/h':>7s} {'ours/h':>6s}  {'ours-paper':>10s}")
+        for r in report['table3']:
+            print(f"{r['case']:34s} {r['fem']:9.3e} {r['paper']:9.3e} {r['ours']:9.3e}  "
+                  f"{r['fem_ratio']:6.3f} {r['paper_ratio']:7.3f} {r['ours_ratio']:6.3f}  "
+                  f"{100 * (r['ours'] / r['paper'] - 1):+9.1f}%")
+
+
+def _cmd_stiffness(args: argparse.Namespace) -> int:
+    values = params_from_args(args)
+    report = _stiffness_report(values, args.points_per_mesh, args.table3)
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        _print_stiffness(report)
+    return 0
+
+
+# -- entry point ------------------------------------------------------------------------
+Command = Callable[[argparse.Namespace], int]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog='gear-vib', description='Synthetic vibration of a cracked spur gear pair '
+        '(Chen & Shao 2011) and its monitoring.')
+    sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
+
+    st = sub.add_parser('stiffness', help='mesh stiffness of the gear pair (Table 3 with '
+                                          '--table3)')
+    _add_param_args(st)
+    st.add_argument('--json', action='store_true', help='print one JSON object')
+    st.add_argument('--table3', action='store_true',
+                    help="compare with the paper's Table 3 (FEM, paper, ours)")
+    st.add_argument('--points-per-mesh', type=int, default=64, metavar='N',
+                    help='angular resolution of the mesh curve (default 64)')
+    st.set_defaults(func=_cmd_stiffness)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except ParameterError as exc:
+        print(f'gear-vib: invalid parameter {exc.name}: {exc.reason}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

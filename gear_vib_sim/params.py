@@ -1,0 +1,265 @@
+"""The public parameter contract: names, defaults, units, ranges (ROS and CLI alike).
+
+Every parameter that the nodes declare and the ``gear-vib`` command accepts is listed once
+here, in :data:`SPECS`.  The ROS nodes build their ``ParameterDescriptor`` from these specs
+and the CLI parses ``-p name:=value`` against them, so the two cannot drift apart.
+``config/gear_pair.yaml`` holds the same defaults as a ROS 2 parameter file (a test checks
+that they agree).
+
+Units are SI unless the name says otherwise (``_deg``, ``_rpm``, ``_hz``).  Defaults are the
+paper's Table 2 (gear pair) and Table 4 (dynamics); see ``../shared/paper/DATA.md``.
+
+Pure module: no ROS import.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import yaml
+
+__all__ = [
+    'ParamSpec', 'ParameterError', 'SPECS', 'defaults', 'resolve', 'parse_override',
+    'parse_overrides', 'load_params_file', 'check_value',
+]
+
+
+class ParameterError(ValueError):
+    """A parameter value that is out of range, of the wrong type or inconsistent.
+
+    ``name`` is the offending parameter, ``reason`` a sentence a user can act on.
+    """
+
+    def __init__(self, name: str, reason: str):
+        super().__init__(f'{name}: {reason}')
+        self.name = name
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One public parameter.
+
+    ``low``/``high`` are inclusive bounds (None: unbounded).  ``runtime`` says whether a
+    running node accepts a change (read_only otherwise); ``why_fixed`` says why not.
+    """
+
+    name: str
+    default: Any
+    unit: str
+    description: str
+    low: float | None = None
+    high: float | None = None
+    runtime: bool = True
+    why_fixed: str = ''
+    group: str = 'gear'
+
+    @property
+    def kind(self) -> type:
+        """The Python type of the value (bool, int, float, str or list)."""
+        return type(self.default)
+
+
+def _s(name, default, unit, description, low=None, high=None, **kw) -> ParamSpec:
+    return ParamSpec(name, default, unit, description, low, high, **kw)
+
+
+_GEAR = [
+    _s('pinion_teeth', 30, '1', 'Number of teeth of the driving pinion (Table 2: 30).', 6, 400),
+    _s('gear_teeth', 25, '1', 'Number of teeth of the driven gear (Table 2: 25).', 6, 400),
+    _s('module_m', 0.002, 'm', 'Module (Table 2: 2 mm).', 1e-4, 0.1),
+    _s('face_width_m', 0.020, 'm', 'Face width W of both gears (Table 2: 20 mm).', 1e-4, 1.0),
+    _s('pressure_angle_deg', 20.0, 'deg', 'Pressure angle (Table 2: 20 deg).', 10.0, 35.0),
+    _s('addendum_coeff', 1.0, '1', 'Addendum as a multiple of the module (full depth: 1.0).',
+       0.5, 1.5),
+    _s('dedendum_coeff', 1.25, '1',
+       'Dedendum as a multiple of the module (full depth: 1.25).', 0.8, 2.0),
+    _s('youngs_modulus_pa', 2.0e11, 'Pa', "Young's modulus of both gears (Table 2).",
+       1e9, 1e12),
+    _s('poisson_ratio', 0.3, '1', "Poisson's ratio of both gears (Table 2).", 0.0, 0.49),
+    _s('pinion_bore_radius_m', 0.0076, 'm',
+       'Hub bore radius r_int of the pinion (fillet-foundation term, Eq. 12). Not in the '
+       'paper; 7.6 mm as in independent reproductions.', 1e-4, 1.0),
+    _s('gear_bore_radius_m', 0.0065, 'm',
+       'Hub bore radius r_int of the gear (Eq. 12). Not in the paper; 6.5 mm as in '
+       'independent reproductions.', 1e-4, 1.0),
+    _s('root_fillet_radius_coeff', 0.0, '1',
+       'Cutter tip (root fillet) radius as a multiple of the module. Not in the paper; 0 '
+       'means the straight radial flank meets the root circle in a corner.', 0.0, 0.6),
+]
+
+_CRACK = [
+    _s('crack_depth_m', 0.0, 'm',
+       'Crack depth q0 at the face x = W where the crack starts (Eqs. 7, 19, 20).', 0.0, 0.05,
+       group='crack'),
+    _s('crack_depth_end_m', 0.0, 'm',
+       'Crack depth q2 at the other face x = 0, once the crack runs through the width '
+       '(Eq. 20); used only when crack_length_m equals the face width.', 0.0, 0.05,
+       group='crack'),
+    _s('crack_length_m', 0.0, 'm',
+       'Crack length Wc along the face width, from the face x = W (Eq. 19); equal to '
+       'face_width_m for a crack through the width.', 0.0, 1.0, group='crack'),
+    _s('crack_angle_deg', 60.0, 'deg',
+       'Crack inclination alpha_c to the tooth centre line (Eq. 7).', 10.0, 89.0,
+       group='crack'),
+    _s('crack_start_height_m', 0.0, 'm',
+       'Where the crack mouth lies on the flank, as a height along the tooth centre line '
+       'above the tooth root. Not in the paper (Chaari et al.: at the root circle, the '
+       'default); it must stay below the involute.', 0.0, 0.05, group='crack'),
+    _s('cracked_tooth', 0, '1', 'Index of the cracked pinion tooth (0 is the first tooth '
+       'to enter the mesh after pinion angle 0).', 0, 399, group='crack'),
+]
+
+_RUN = [
+    _s('pinion_speed_rpm', 2000.0, 'rpm', 'Nominal speed of the driving pinion (Table 2).',
+       1.0, 20000.0, group='run'),
+    _s('load_torque_nm', 60.0, 'N m', 'Load torque on the driven gear (paper: 60 N m).',
+       0.0, 1e5, group='run'),
+]
+
+_DYNAMICS = [
+    _s('pinion_inertia_kgm2', 2.0e-4, 'kg m^2',
+       'Polar moment of inertia of the pinion (Table 4; see the note in DATA.md).', 1e-9, 1e3,
+       group='dynamics'),
+    _s('gear_inertia_kgm2', 0.96e-4, 'kg m^2', 'Polar moment of inertia of the gear (Table 4).',
+       1e-9, 1e3, group='dynamics'),
+    _s('pinion_mass_kg', 0.4439, 'kg', 'Mass of the pinion (Table 4).', 1e-4, 1e4,
+       group='dynamics'),
+    _s('gear_mass_kg', 0.3083, 'kg', 'Mass of the gear (Table 4).', 1e-4, 1e4,
+       group='dynamics'),
+    _s('pinion_bearing_stiffness_n_per_m', 6.56e8, 'N/m',
+       'Radial bearing stiffness of the pinion, x and y (Table 4).', 1e3, 1e12,
+       group='dynamics'),
+    _s('gear_bearing_stiffness_n_per_m', 6.56e8, 'N/m',
+       'Radial bearing stiffness of the gear, x and y (Table 4).', 1e3, 1e12, group='dynamics'),
+    _s('pinion_bearing_damping_ns_per_m', 1.8e3, 'N s/m',
+       'Radial bearing damping of the pinion, x and y (Table 4).', 0.0, 1e7, group='dynamics'),
+    _s('gear_bearing_damping_ns_per_m', 1.8e3, 'N s/m',
+       'Radial bearing damping of the gear, x and y (Table 4).', 0.0, 1e7, group='dynamics'),
+    _s('mesh_damping_ns_per_m', 67.0, 'N s/m', 'Mesh damping cm (Table 4).', 0.0, 1e6,
+       group='dynamics'),
+    _s('friction_coeff', 0.06, '1', 'Coulomb tooth friction coefficient mu (Table 4).',
+       0.0, 0.5, group='dynamics'),
+    _s('drive_bandwidth_hz', 5.0, 'Hz',
+       'Bandwidth of the speed controller that makes the driving torque balance the load at '
+       'the nominal speed (not in the paper; far below the mesh frequency).', 0.1, 100.0,
+       group='dynamics'),
+]
+
+_OUTPUT = [
+    _s('sample_rate_hz', 51200.0, 'Hz', 'Output sample rate (a common vibration DAQ rate).',
+       1000.0, 1.0e6, runtime=False, group='output',
+       why_fixed='consumers size their buffers and filters for one rate'),
+    _s('noise_accel_mps2', 0.0, 'm/s^2',
+       'Standard deviation of white measurement noise added to acceleration outputs.',
+       0.0, 1e6, group='output'),
+    _s('noise_disp_m', 0.0, 'm',
+       'Standard deviation of white measurement noise added to displacement outputs.',
+       0.0, 1.0, group='output'),
+    _s('noise_seed', 0, '1', 'Seed of the measurement noise generator.', 0, 2**31 - 1,
+       group='output'),
+]
+
+SPECS: dict[str, ParamSpec] = {
+    s.name: s for s in (*_GEAR, *_CRACK, *_RUN, *_DYNAMICS, *_OUTPUT)
+}
+
+
+def defaults(names: Iterable[str] | None = None) -> dict[str, Any]:
+    """The default values (all, or those named) as a fresh dict."""
+    keys = SPECS.keys() if names is None else names
+    return {k: SPECS[k].default for k in keys}
+
+
+def check_value(name: str, value: Any) -> Any:
+    """Check one value against its spec and return it in the spec's type.
+
+    Integers are accepted for float parameters (``5`` for ``5.0``), as ROS does not, but a
+    user typing ``-p load_torque_nm:=5`` expects it.  Raises :class:`ParameterError`.
+    """
+    if name not in SPECS:
+        raise ParameterError(name, 'no such parameter')
+    spec = SPECS[name]
+    kind = spec.kind
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise ParameterError(name, f'must be true or false, got {value!r}')
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or (
+            kind is int and not float(value).is_integer()):
+        raise ParameterError(name, f'must be {"an integer" if kind is int else "a number"}, '
+                                   f'got {value!r}')
+    value = kind(value) if kind is int else float(value)
+    if not math.isfinite(value):
+        raise ParameterError(name, f'must be finite, got {value!r}')
+    if spec.low is not None and value < spec.low:
+        raise ParameterError(name, f'{value!r} is below the minimum {spec.low!r} {spec.unit}')
+    if spec.high is not None and value > spec.high:
+        raise ParameterError(name, f'{value!r} is above the maximum {spec.high!r} {spec.unit}')
+    return value
+
+
+def resolve(overrides: Mapping[str, Any] | None = None,
+            base: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Defaults, then ``base``, then ``overrides``, each value checked by :func:`check_value`.
+
+    Only range and type are checked here; consistency between parameters (a crack deeper
+    than the tooth, a bore larger than the root circle) is checked where the model is built
+    (:func:`gear_vib_sim.geometry.GearPair.from_params` and the stiffness model).
+    """
+    values = defaults()
+    for layer in (base or {}), (overrides or {}):
+        for name, value in layer.items():
+            values[name] = check_value(name, value)
+    return values
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """Parse one ``name:=value`` as ``ros2 run ... -p`` does (the value is YAML)."""
+    if ':=' not in text:
+        raise ParameterError(text, "expected 'name:=value'")
+    name, raw = text.split(':=', 1)
+    name = name.strip()
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ''
+    except yaml.YAMLError as exc:
+        raise ParameterError(name, f'cannot parse value {raw!r}: {exc}') from None
+    if isinstance(value, str) and name in SPECS and SPECS[name].kind in (int, float):
+        try:  # YAML 1.1 reads '1e-3' as a string; a user means the number
+            value = float(value)
+        except ValueError:
+            pass
+    return name, check_value(name, value)
+
+
+def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
+    """Parse several ``name:=value`` strings into a dict (later ones win)."""
+    return dict(parse_override(t) for t in items)
+
+
+def load_params_file(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
+    """Read a ROS 2 parameter YAML file and return the parameters that apply to a node.
+
+    The file has the ROS 2 layout ``{node: {ros__parameters: {...}}}``; entries for
+    ``/**``, for ``node_name`` (with or without a leading slash or namespace), or for every
+    node when ``node_name`` is None are merged in file order.  Unknown names raise
+    :class:`ParameterError` so a typo does not pass silently.
+    """
+    with open(path, encoding='utf-8') as stream:
+        data = yaml.safe_load(stream) or {}
+    if not isinstance(data, dict):
+        raise ParameterError(str(path), 'not a ROS 2 parameter file (top level must be a map)')
+    merged: dict[str, Any] = {}
+    for key, body in data.items():
+        if not isinstance(body, dict) or 'ros__parameters' not in body:
+            raise ParameterError(str(path), f"entry {key!r} has no 'ros__parameters'")
+        short = str(key).rstrip('/').split('/')[-1]
+        if node_name is None or key in ('/**', '**') or short == node_name.split('/')[-1]:
+            for name, value in (body['ros__parameters'] or {}).items():
+                if name in SPECS:
+                    merged[name] = check_value(name, value)
+                elif node_name is None:
+                    raise ParameterError(name, f'unknown parameter in {path}')
+    return merged
