@@ -5,6 +5,7 @@ Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.pa
 ``-p name:=value`` overrides one parameter, with the same syntax as ``ros2 run``.
 
     gear-vib stiffness [--params-file F] [-p name:=value ...] [--json] [--table3]
+    gear-vib params [--markdown]
 """
 from __future__ import annotations
 
@@ -121,6 +122,29 @@ def _cmd_stiffness(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- params -----------------------------------------------------------------------------
+def _cmd_params(args: argparse.Namespace) -> int:
+    from .params import SPECS
+
+    def rng(spec):
+        lo = '' if spec.low is None else f'{spec.low:g}'
+        hi = '' if spec.high is None else f'{spec.high:g}'
+        return f'[{lo}, {hi}]'
+
+    if args.markdown:
+        print('| name | default | unit | range | runtime | description |')
+        print('|---|---|---|---|---|---|')
+        for spec in SPECS.values():
+            runtime = 'yes' if spec.runtime else f'read-only: {spec.why_fixed}'
+            print(f'| `{spec.name}` | {spec.default!r} | {spec.unit} | {rng(spec)} | '
+                  f'{runtime} | {spec.description} |')
+    else:
+        for spec in SPECS.values():
+            print(f'{spec.name:34s} {spec.default!r:>10}  {spec.unit:7s} {rng(spec):18s} '
+                  f'{spec.description}')
+    return 0
+
+
 # -- entry point ------------------------------------------------------------------------
 Command = Callable[[argparse.Namespace], int]
 
@@ -140,6 +164,10 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument('--points-per-mesh', type=int, default=64, metavar='N',
                     help='angular resolution of the mesh curve (default 64)')
     st.set_defaults(func=_cmd_stiffness)
+
+    pa = sub.add_parser('params', help='list every parameter: default, unit, range')
+    pa.add_argument('--markdown', action='store_true', help='as a Markdown table')
+    pa.set_defaults(func=_cmd_params)
     return parser
 
 

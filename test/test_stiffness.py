@@ -436,3 +436,20 @@ def test_invalid_input_names_the_parameter(changes, name):
         MeshStiffness.from_params(changes)
     assert err.value.name == name
     assert len(err.value.reason) > 10
+
+
+def test_root_fillet_is_tangent_to_the_flank_and_the_root_circle():
+    g = GearPair.from_params(resolve(dict(root_fillet_radius_coeff=0.3))).pinion
+    y_top = g.y_fillet_top
+    eps = 1e-9
+    below, above = g.flank_half_thickness([y_top - eps, y_top + eps])
+    assert abs(above - below) <= 2 * eps * 0.1                   # continuous (slope < 0.1)
+    slope_arc = (g.flank_half_thickness(y_top - eps) - g.flank_half_thickness(y_top - 2 * eps))
+    assert slope_arc / eps == pytest.approx(math.tan(g.alpha2), rel=1e-3)  # tangent
+    h_root = float(g.flank_half_thickness(g.y_root))
+    assert math.hypot(h_root, g.y_root) == pytest.approx(g.root_radius, rel=1e-12)
+    assert h_root > g.y_root * math.tan(g.alpha2)                # thicker than without fillet
+    limit = (g.base_radius ** 2 - g.root_radius ** 2) / (2 * g.root_radius) / g.module
+    GearPair.from_params(resolve(dict(root_fillet_radius_coeff=0.99 * limit)))
+    with pytest.raises(ParameterError):
+        GearPair.from_params(resolve(dict(root_fillet_radius_coeff=1.01 * limit)))
