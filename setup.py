@@ -37,6 +37,7 @@ setup(
     entry_points={
         'console_scripts': [
             'gear-vib = gear_vib_sim.cli:main',
+            'simulator = gear_vib_sim.simulator_node:main',
         ],
     },
 )

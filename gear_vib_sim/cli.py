@@ -6,6 +6,7 @@ Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.pa
 
     gear-vib stiffness [--params-file F] [-p name:=value ...] [--json] [--table3]
     gear-vib params [--markdown]
+    gear-vib simulator [--ros-args ...]
 """
 from __future__ import annotations
 
@@ -35,6 +36,9 @@ def params_from_args(args: argparse.Namespace, node_name: str | None = None) -> 
     for path in args.params_file:
         base.update(load_params_file(path, node_name))
     return resolve(parse_overrides(args.params), base)
+
+
+Command = Callable[[argparse.Namespace], int]
 
 
 # -- stiffness --------------------------------------------------------------------------
@@ -122,6 +126,21 @@ def _cmd_stiffness(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- ROS nodes --------------------------------------------------------------------------
+def _cmd_node(module: str) -> Command:
+    def run(args: argparse.Namespace) -> int:
+        import importlib
+        try:
+            node = importlib.import_module(f'gear_vib_sim.{module}')
+        except ImportError as exc:
+            print(f'gear-vib: the ROS 2 client library is missing ({exc}); install the ros '
+                  "extra: pip install 'gear_vib_sim[ros]' (scripts/setup does)",
+                  file=sys.stderr)
+            return 1
+        return node.main(['gear-vib'] + list(args.ros_args))
+    return run
+
+
 # -- params -----------------------------------------------------------------------------
 def _cmd_params(args: argparse.Namespace) -> int:
     from .params import SPECS
@@ -146,7 +165,6 @@ def _cmd_params(args: argparse.Namespace) -> int:
 
 
 # -- entry point ------------------------------------------------------------------------
-Command = Callable[[argparse.Namespace], int]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -165,13 +183,26 @@ def build_parser() -> argparse.ArgumentParser:
                     help='angular resolution of the mesh curve (default 64)')
     st.set_defaults(func=_cmd_stiffness)
 
+    si = sub.add_parser('simulator', help='run the simulator ROS 2 node (needs the [ros] '
+                                          'extra); arguments after it go to ROS, e.g. '
+                                          '--ros-args -p crack_depth_m:=1e-3',
+                        add_help=False)
+    si.add_argument('ros_args', nargs=argparse.REMAINDER)
+    si.set_defaults(func=_cmd_node('simulator_node'))
+
     pa = sub.add_parser('params', help='list every parameter: default, unit, range')
     pa.add_argument('--markdown', action='store_true', help='as a Markdown table')
     pa.set_defaults(func=_cmd_params)
     return parser
 
 
+NODE_COMMANDS = {'simulator': 'simulator_node'}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in NODE_COMMANDS:  # everything after it belongs to ROS
+        return _cmd_node(NODE_COMMANDS[argv[0]])(argparse.Namespace(ros_args=argv[1:]))
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

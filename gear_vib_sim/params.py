@@ -21,7 +21,8 @@ from typing import Any, Iterable, Mapping
 import yaml
 
 __all__ = [
-    'ParamSpec', 'ParameterError', 'SPECS', 'defaults', 'resolve', 'parse_override',
+    'ParamSpec', 'ParameterError', 'SPECS', 'SIMULATOR_SPECS', 'ALL_SPECS', 'DEFAULT_CHANNELS',
+    'defaults', 'resolve', 'parse_override',
     'parse_overrides', 'load_params_file', 'check_value',
 ]
 
@@ -165,12 +166,49 @@ _OUTPUT = [
 SPECS: dict[str, ParamSpec] = {
     s.name: s for s in (*_GEAR, *_CRACK, *_RUN, *_DYNAMICS, *_OUTPUT)
 }
+"""The model's parameters: what :func:`resolve` returns and the dynamics consume."""
+
+DEFAULT_CHANNELS = ['pinion_x_accel', 'pinion_y_accel', 'gear_x_accel', 'gear_y_accel',
+                    'pinion_x_disp', 'pinion_y_disp', 'gear_x_disp', 'gear_y_disp']
+
+_SIMULATOR = [
+    _s('publish_period_s', 0.02, 's', 'Simulated time covered by one vibration message.',
+       0.001, 1.0, group='simulator'),
+    _s('channels', list(DEFAULT_CHANNELS), '-',
+       'Channels published on vibration besides time_s and pinion_angle (always there); '
+       'names as in gear_vib_sim.dynamics.CHANNELS.', group='simulator'),
+    _s('reliable', False, '-', 'Publish vibration with reliable QoS instead of sensor-data '
+       '(best effort) QoS.', runtime=False, group='simulator',
+       why_fixed="a publisher's QoS is fixed when it is created"),
+    _s('real_time_factor', 1.0, '1', 'Simulated seconds per wall-clock second (1: paced '
+       'to the wall clock; larger: faster, e.g. to record a data set).', 0.01, 1.0e4,
+       group='simulator'),
+    _s('fault_state_period_s', 1.0, 's', 'Wall-clock period of fault_state messages '
+       '(also sent on every change).', 0.05, 3600.0, group='simulator'),
+    _s('crack_growth_rate_mps', 0.0, 'm/s', 'Crack growth along the width: crack_length_m '
+       'grows by this much per simulated second up to the face width (paper Fig. 4).',
+       0.0, 1.0, group='simulator'),
+    _s('crack_depth_growth_rate_mps', 0.0, 'm/s', 'Once the crack runs through the width, '
+       'crack_depth_end_m (q2) grows by this much per simulated second up to crack_depth_m '
+       '(Eq. 20).', 0.0, 1.0, group='simulator'),
+    _s('crack_growth_step_s', 0.5, 's', 'Simulated time between two applications of the '
+       'growing crack (each one recomputes the mesh stiffness).', 0.01, 3600.0,
+       group='simulator'),
+    _s('required_mesh_harmonics', 4, '1', 'Updates that would put this mesh harmonic at or '
+       'above the Nyquist frequency (sample_rate_hz / 2) are rejected (the paper tracks '
+       'the 4th).', 1, 50, group='simulator'),
+]
+
+SIMULATOR_SPECS: dict[str, ParamSpec] = {s.name: s for s in _SIMULATOR}
+
+ALL_SPECS: dict[str, ParamSpec] = {**SPECS, **SIMULATOR_SPECS}
+"""Every public parameter: the model's and the nodes' own."""
 
 
 def defaults(names: Iterable[str] | None = None) -> dict[str, Any]:
-    """The default values (all, or those named) as a fresh dict."""
+    """The default values (of the model's parameters, or of those named) as a fresh dict."""
     keys = SPECS.keys() if names is None else names
-    return {k: SPECS[k].default for k in keys}
+    return {k: ALL_SPECS[k].default for k in keys}
 
 
 def check_value(name: str, value: Any) -> Any:
@@ -179,10 +217,14 @@ def check_value(name: str, value: Any) -> Any:
     Integers are accepted for float parameters (``5`` for ``5.0``), as ROS does not, but a
     user typing ``-p load_torque_nm:=5`` expects it.  Raises :class:`ParameterError`.
     """
-    if name not in SPECS:
+    if name not in ALL_SPECS:
         raise ParameterError(name, 'no such parameter')
-    spec = SPECS[name]
+    spec = ALL_SPECS[name]
     kind = spec.kind
+    if kind is list:
+        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+            raise ParameterError(name, f'must be a list of strings, got {value!r}')
+        return list(value)
     if kind is bool:
         if not isinstance(value, bool):
             raise ParameterError(name, f'must be true or false, got {value!r}')
@@ -226,7 +268,7 @@ def parse_override(text: str) -> tuple[str, Any]:
         value = yaml.safe_load(raw) if raw.strip() else ''
     except yaml.YAMLError as exc:
         raise ParameterError(name, f'cannot parse value {raw!r}: {exc}') from None
-    if isinstance(value, str) and name in SPECS and SPECS[name].kind in (int, float):
+    if isinstance(value, str) and name in ALL_SPECS and ALL_SPECS[name].kind in (int, float):
         try:  # YAML 1.1 reads '1e-3' as a string; a user means the number
             value = float(value)
         except ValueError:
@@ -258,7 +300,7 @@ def load_params_file(path: str | Path, node_name: str | None = None) -> dict[str
         short = str(key).rstrip('/').split('/')[-1]
         if node_name is None or key in ('/**', '**') or short == node_name.split('/')[-1]:
             for name, value in (body['ros__parameters'] or {}).items():
-                if name in SPECS:
+                if name in ALL_SPECS:
                     merged[name] = check_value(name, value)
                 elif node_name is None:
                     raise ParameterError(name, f'unknown parameter in {path}')

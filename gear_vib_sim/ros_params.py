@@ -1,0 +1,93 @@
+"""ROS 2 parameters from the parameter contract (:mod:`gear_vib_sim.params`).
+
+Builds each ``ParameterDescriptor`` (description with unit, inclusive range, read_only) from
+a :class:`~gear_vib_sim.params.ParamSpec`, declares them on a node, and turns the
+``Parameter`` lists of the set-parameters callbacks into plain dicts.  Shared by the
+simulator and monitor nodes.
+"""
+from __future__ import annotations
+
+from typing import Any, Iterable, Mapping
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from .params import ALL_SPECS, ParamSpec, ParameterError, check_value
+
+__all__ = ['descriptor', 'declare_specs', 'changes_of', 'result', 'check_changes',
+           'coerce_integers']
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """The ROS descriptor of one spec: description and unit, range, read_only."""
+    text = spec.description
+    if spec.unit not in ('', '-', '1'):
+        text += f' Unit: {spec.unit}.'
+    if not spec.runtime:
+        text += f' Read-only while running: {spec.why_fixed}.'
+    # dynamic_typing: rclpy's own type check answers "Wrong parameter type" without the
+    # parameter's name; with it off, check_value() in the on-set callback rejects a wrong
+    # type with a reason that names the parameter (and the pre-set callback below turns
+    # an integer for a floating-point parameter into a float, as a user typing 5 means).
+    desc = ParameterDescriptor(name=spec.name, description=text, read_only=not spec.runtime,
+                               dynamic_typing=True)
+    if spec.kind is float and spec.low is not None and spec.high is not None:
+        desc.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+        desc.additional_constraints = f'{spec.low:g} <= value <= {spec.high:g} {spec.unit}'
+    elif spec.kind is int and spec.low is not None and spec.high is not None:
+        desc.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
+                                           step=1)]
+        desc.additional_constraints = f'{int(spec.low)} <= value <= {int(spec.high)}'
+    return desc
+
+
+def declare_specs(node: Node, specs: Iterable[ParamSpec],
+                  defaults: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Declare every spec on ``node`` (command-line and file overrides apply) and return
+    the values, each checked with :func:`check_value` (so NaN or a bad list is refused
+    at start-up as well)."""
+    values: dict[str, Any] = {}
+    for spec in specs:
+        default = (defaults or {}).get(spec.name, spec.default)
+        param = node.declare_parameter(spec.name, default, descriptor(spec))
+        values[spec.name] = check_value(spec.name, param.value)
+    return values
+
+
+def changes_of(parameters: Iterable[Parameter]) -> dict[str, Any]:
+    """{name: python value} of a set-parameters request."""
+    out: dict[str, Any] = {}
+    for p in parameters:
+        value = p.value
+        if isinstance(value, tuple) or (hasattr(value, 'tolist') and not isinstance(value, str)):
+            value = list(value)
+        out[p.name] = value
+    return out
+
+
+def check_changes(changes: Mapping[str, Any]) -> dict[str, Any]:
+    """:func:`check_value` for each change; raises ParameterError (first offender)."""
+    return {name: check_value(name, value) for name, value in changes.items()}
+
+
+def result(error: ParameterError | None = None) -> SetParametersResult:
+    """A SetParametersResult: successful, or not with the error as the reason."""
+    if error is None:
+        return SetParametersResult(successful=True)
+    return SetParametersResult(successful=False, reason=f'{error.name}: {error.reason}')
+
+
+def coerce_integers(parameters: list[Parameter]) -> list[Parameter]:
+    """Pre-set callback: an INTEGER value for a floating-point parameter becomes a DOUBLE
+    (``ros2 param set NODE load_torque_nm 5`` sends an integer), so the stored type stays
+    the declared one."""
+    out = []
+    for p in parameters:
+        spec = ALL_SPECS.get(p.name)
+        if spec is not None and spec.kind is float and p.type_ == Parameter.Type.INTEGER:
+            p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+        out.append(p)
+    return out

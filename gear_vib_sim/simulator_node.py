@@ -1,0 +1,265 @@
+"""The simulator node: real-time synthetic gear vibration on ROS 2.
+
+    ros2 run gear_vib_sim simulator --ros-args --params-file config/gear_pair.yaml
+    gear-vib simulator --ros-args -p crack_depth_m:=1e-3 -p crack_length_m:=0.012
+
+Runs :class:`gear_vib_sim.dynamics.Simulator` against the wall clock and publishes
+
+* ``vibration`` (std_msgs/Float64MultiArray): one block of ``publish_period_s`` per
+  message, samples in rows, channels in columns (contract: :mod:`gear_vib_sim.channel_layout`);
+  sensor-data QoS, or reliable with ``reliable:=true``;
+* ``fault_state`` (std_msgs/Float64MultiArray, one row, same layout): the ground truth
+  (crack size, cracked tooth, speed, load) every ``fault_state_period_s`` and on every
+  change; reliable, transient-local, so a late subscriber gets the current state.
+
+Parameter changes are validated in the on-set callback (rejected with a reason naming the
+parameter, nothing changes); accepted model changes are prepared (stiffness and
+propagators) in a worker thread and switched in between two messages, so publishing never
+waits for them.  No physics here: this file only moves parameters in and messages out.
+"""
+from __future__ import annotations
+
+import array
+import sys
+import threading
+import time
+from concurrent.futures import Future, ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_sensor_data)
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from . import channel_layout as layout
+from .crack_growth import CrackGrowth
+from .dynamics import CHANNEL_UNITS, CHANNELS, Simulator
+from .params import SIMULATOR_SPECS, SPECS, ParameterError
+from .realtime import Pacer
+from .ros_params import changes_of, check_changes, coerce_integers, declare_specs, result
+from .validation import check_channels, check_consistency
+
+__all__ = ['SimulatorNode', 'main', 'FAULT_STATE_FIELDS', 'array_message']
+
+FAULT_STATE_FIELDS = ('time_s', 'crack_length_m', 'crack_depth_m', 'crack_depth_end_m',
+                      'crack_angle_deg', 'cracked_tooth', 'crack_through_width',
+                      'pinion_speed_rpm', 'load_torque_nm', 'face_width_m', 'pinion_teeth',
+                      'gear_teeth')
+ALWAYS = ('time_s', layout.SHAFT)
+MAX_MESSAGES_PER_TICK = 25
+
+
+def array_message(labels: list[str], rows) -> Float64MultiArray:
+    """A Float64MultiArray in the vibration layout (rows x channels, row-major)."""
+    n, c = rows.shape
+    msg = Float64MultiArray()
+    msg.layout.dim = [
+        MultiArrayDimension(label=layout.SAMPLES_LABEL, size=n, stride=n * c),
+        MultiArrayDimension(label=','.join(labels), size=c, stride=c)]
+    msg.layout.data_offset = 0
+    msg.data = array.array('d', rows.tobytes())
+    return msg
+
+
+class SimulatorNode(Node):
+    """Publishes simulated vibration paced to the wall clock (see module docstring)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('simulator', **kwargs)
+        self._ready = False
+        model = declare_specs(self, SPECS.values())
+        run = declare_specs(self, SIMULATOR_SPECS.values())
+        self._values = {**model, **run}
+        check_consistency(self._values)
+        self._channels = check_channels(run['channels'], CHANNELS)
+        self._sim = Simulator(model)
+        self._model_values = dict(model)
+        self._growth = CrackGrowth(run['crack_growth_rate_mps'],
+                                   run['crack_depth_growth_rate_mps'])
+        self._next_growth = run['crack_growth_step_s']
+
+        qos = (QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                          history=HistoryPolicy.KEEP_LAST)
+               if run['reliable'] else qos_profile_sensor_data)
+        self._pub = self.create_publisher(Float64MultiArray, 'vibration', qos)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._fault_pub = self.create_publisher(Float64MultiArray, 'fault_state', latched)
+
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='prepare')
+        self._lock = threading.Lock()
+        self._pending: dict[str, Any] = {}
+        self._future: Future | None = None
+        self._in_flight: dict[str, Any] = {}
+
+        self._ros_t0 = self.get_clock().now().nanoseconds * 1e-9
+        self._produced = 0
+        self._pacer = Pacer(self._sim.sample_rate, run['real_time_factor'], time.monotonic())
+        self.messages_published = 0
+        self.add_pre_set_parameters_callback(coerce_integers)
+        self.add_on_set_parameters_callback(self._on_set)
+        self.add_post_set_parameters_callback(self._post_set)
+        self._timer = self.create_timer(self._tick_period(), self._tick)
+        self._fault_timer = self.create_timer(run['fault_state_period_s'],
+                                              self._publish_fault_state)
+        self._ready = True
+        self._publish_fault_state()
+        self.get_logger().info(
+            f'publishing {len(self._channels) + len(ALWAYS)} channels at '
+            f'{self._sim.sample_rate:g} Hz, {self._samples_per_message()} samples per message '
+            f'on {self._pub.topic_name}')
+        self._tick()
+
+    # -- timing -------------------------------------------------------------------------
+    def _samples_per_message(self) -> int:
+        return max(1, round(self._values['publish_period_s'] * self._sim.sample_rate))
+
+    def _tick_period(self) -> float:
+        period = self._values['publish_period_s'] / self._values['real_time_factor']
+        return min(max(period, 0.002), 0.05)
+
+    def _tick(self) -> None:
+        self._switch_if_prepared()
+        due = self._pacer.due(time.monotonic())
+        spm = self._samples_per_message()
+        sent = 0
+        while self._produced + spm <= due and sent < MAX_MESSAGES_PER_TICK:
+            self._publish_block(self._sim.step(spm))
+            self._produced += spm
+            sent += 1
+            self._grow_crack()
+            self._switch_if_prepared()
+
+    def _publish_block(self, block: dict) -> None:
+        names = list(ALWAYS) + self._channels
+        labels, rows = layout.encode(block, CHANNEL_UNITS, names)
+        rows[:, 0] += self._ros_t0
+        self._pub.publish(array_message(labels, rows))
+        self.messages_published += 1
+
+    # -- parameters ---------------------------------------------------------------------
+    def _on_set(self, parameters) -> Any:
+        """Validate only (rclpy has checked type, range and read_only already)."""
+        if not self._ready:
+            return result()
+        try:
+            changes = check_changes(changes_of(parameters))
+            merged = {**self._values, **changes}
+            check_consistency(merged, set(changes))
+            if 'channels' in changes:
+                check_channels(changes['channels'], CHANNELS)
+        except ParameterError as err:
+            return result(err)
+        return result()
+
+    def _post_set(self, parameters) -> None:
+        if not self._ready:
+            return
+        changes = check_changes(changes_of(parameters))
+        self._values.update(changes)
+        run = {k: v for k, v in changes.items() if k in SIMULATOR_SPECS}
+        model = {k: v for k, v in changes.items() if k in SPECS}
+        if 'channels' in run:
+            self._channels = list(run['channels'])
+        if 'real_time_factor' in run:
+            self._pacer.retime(run['real_time_factor'], time.monotonic(), self._produced)
+        if {'real_time_factor', 'publish_period_s'} & set(run):
+            self._timer.timer_period_ns = int(self._tick_period() * 1e9)
+        if 'fault_state_period_s' in run:
+            self._fault_timer.timer_period_ns = int(run['fault_state_period_s'] * 1e9)
+        if {'crack_growth_rate_mps', 'crack_depth_growth_rate_mps'} & set(run):
+            self._growth = CrackGrowth(self._values['crack_growth_rate_mps'],
+                                       self._values['crack_depth_growth_rate_mps'])
+        if model:
+            with self._lock:
+                self._pending.update(model)
+            self._submit()
+
+    def _submit(self) -> None:
+        with self._lock:
+            if self._future is not None or not self._pending:
+                return
+            self._in_flight, self._pending = self._pending, {}
+            self._future = self._pool.submit(self._sim.prepare, dict(self._in_flight))
+
+    def _switch_if_prepared(self) -> None:
+        future = self._future
+        if future is None or not future.done():
+            return
+        with self._lock:
+            self._future = None
+            changes, self._in_flight = self._in_flight, {}
+        try:
+            self._sim.apply(future.result())
+            self._model_values.update(changes)
+            self.get_logger().info('applied ' + ', '.join(f'{k}={v!r}' for k, v in
+                                                          sorted(changes.items())))
+        except ParameterError as err:  # validated already; should not happen
+            self.get_logger().error(f'could not apply {changes}: {err}')
+        self._publish_fault_state()
+        self._submit()
+
+    def _grow_crack(self) -> None:
+        if not self._growth.active or self._sim.time_s < self._next_growth:
+            return
+        step = self._values['crack_growth_step_s']
+        self._next_growth += step
+        changes = self._growth.advance(self._values, step)
+        if changes:
+            res = self.set_parameters([Parameter(k, value=float(v))
+                                       for k, v in changes.items()])
+            for r in res:
+                if not r.successful:
+                    self.get_logger().warning(f'crack growth stopped: {r.reason}')
+                    self._growth = CrackGrowth()
+
+    # -- fault state --------------------------------------------------------------------
+    def _publish_fault_state(self) -> None:
+        v = self._model_values
+        row = {
+            'time_s': self._ros_t0 + self._sim.time_s,
+            'crack_through_width': float(v['crack_length_m'] >= v['face_width_m']),
+            **{k: float(v[k]) for k in FAULT_STATE_FIELDS if k in v},
+        }
+        rows = np.array([[row[f] for f in FAULT_STATE_FIELDS]])
+        self._fault_pub.publish(array_message(list(FAULT_STATE_FIELDS), rows))
+
+    def destroy_node(self) -> None:
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run gear_vib_sim simulator`` and ``gear-vib simulator``."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = SimulatorNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ParameterError as err:
+        print(f'simulator: invalid parameter {err.name}: {err.reason}', file=sys.stderr)
+        code = 2
+    except Exception as err:  # noqa: BLE001 - an invalid start-up parameter from rclpy
+        if type(err).__name__.startswith(('InvalidParameter', 'ParameterImmutable')):
+            print(f'simulator: {err}', file=sys.stderr)
+            code = 2
+        else:
+            raise
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,55 @@
+"""Consistency checks across parameters, cheap enough for a set-parameters callback.
+
+:func:`gear_vib_sim.params.check_value` checks one value against its range; this module
+checks a whole set: the gear pair can be built (no interference, bores inside the root
+circles, ...), the crack fits the tooth, and the sample rate resolves the mesh harmonics
+asked for.  It builds no stiffness curve (a few tens of microseconds).
+
+Pure module: no ROS import.
+"""
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+from .geometry import GearPair
+from .params import ParameterError
+from .stiffness import Crack
+
+__all__ = ['check_consistency', 'check_channels']
+
+
+def check_consistency(values: Mapping[str, Any], changed: set[str] | None = None) -> GearPair:
+    """Raise ParameterError naming a parameter if ``values`` cannot be simulated.
+
+    ``changed``: names being changed; when the Nyquist rule fails it names the changed one
+    (speed or harmonics) so the reason points at what the user just did.
+    """
+    pair = GearPair.from_params(values)
+    Crack.from_params({k: v for k, v in values.items() if k.startswith('crack')
+                       or k == 'cracked_tooth'}).validate(pair)
+    if values['cracked_tooth'] >= pair.pinion.teeth:
+        raise ParameterError('cracked_tooth', f'must be below pinion_teeth '
+                                              f'({pair.pinion.teeth})')
+    harmonics = values.get('required_mesh_harmonics')
+    if harmonics is not None:
+        fm = pair.mesh_frequency_hz(values['pinion_speed_rpm'])
+        nyquist = values['sample_rate_hz'] / 2
+        if harmonics * fm >= nyquist:
+            names = [n for n in ('pinion_speed_rpm', 'required_mesh_harmonics', 'pinion_teeth')
+                     if changed is None or n in changed]
+            raise ParameterError(
+                names[0] if names else 'pinion_speed_rpm',
+                f'mesh harmonic {harmonics} at {harmonics * fm:.0f} Hz is not below the '
+                f'Nyquist frequency {nyquist:.0f} Hz of sample_rate_hz')
+    return pair
+
+
+def check_channels(channels, known) -> list[str]:
+    """The channel list, each one known; raises ParameterError('channels', ...)."""
+    unknown = [c for c in channels if c not in known]
+    if unknown:
+        raise ParameterError('channels', f'unknown channel(s) {", ".join(unknown)}; known: '
+                                         f'{", ".join(known)}')
+    if len(set(channels)) != len(channels):
+        raise ParameterError('channels', 'a channel is listed twice')
+    return list(channels)

@@ -1,0 +1,163 @@
+"""Test helpers for real ROS 2: node processes, a probe node with its own context, and the
+set-parameters service as ``ros2 param set`` calls it.  Deadlines, never fixed sleeps."""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import (DurabilityPolicy, QoSProfile, ReliabilityPolicy,
+                       qos_profile_sensor_data)
+from std_msgs.msg import Float64MultiArray
+
+from gear_vib_sim.channel_layout import decode
+
+ROOT = Path(__file__).resolve().parents[1]
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def node_env(extra: dict | None = None) -> dict:
+    env = dict(os.environ)
+    env['PYTHONPATH'] = str(ROOT) + os.pathsep + env.get('PYTHONPATH', '')
+    env['PYTHONUNBUFFERED'] = '1'
+    env.update(extra or {})
+    return env
+
+
+class NodeProcess:
+    """A node started as a user starts it, in its own process."""
+
+    def __init__(self, module: str, *ros_args: str, cmd: list[str] | None = None,
+                 env: dict | None = None):
+        argv = cmd or [sys.executable, '-m', f'gear_vib_sim.{module}']
+        self.proc = subprocess.Popen(argv + (['--ros-args', *ros_args] if ros_args else []),
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True, env=node_env(env), cwd=ROOT)
+
+    def stop(self, sig=signal.SIGINT, timeout=10.0) -> tuple[int, str, str]:
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+        try:
+            out, err = self.proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            out, err = self.proc.communicate()
+            raise AssertionError(f'node did not stop within {timeout} s: {err[-2000:]}')
+        return self.proc.returncode, out, err
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if self.proc.poll() is None:
+            self.stop()
+
+
+def block_of(msg: Float64MultiArray):
+    dims = msg.layout.dim
+    return decode([d.label for d in dims], [d.size for d in dims], [d.stride for d in dims],
+                  msg.layout.data_offset, msg.data)
+
+
+class Probe:
+    """A node in its own context that records messages and calls services."""
+
+    def __init__(self, name: str = 'probe'):
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.messages: dict[str, list] = {}
+        self.stamps: dict[str, list] = {}
+
+    def listen(self, topic: str, qos=qos_profile_sensor_data, msg_type=Float64MultiArray):
+        self.messages[topic] = []
+        self.stamps[topic] = []
+
+        def cb(msg, topic=topic):
+            self.messages[topic].append(msg)
+            self.stamps[topic].append(time.monotonic())
+        self.node.create_subscription(msg_type, topic, cb, qos)
+        return self.messages[topic]
+
+    def spin_until(self, cond: Callable[[], bool], timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if cond():
+                return True
+            self.executor.spin_once(timeout_sec=0.02)
+        return cond()
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def call(self, srv_type, name: str, request, timeout: float = 10.0):
+        client = self.node.create_client(srv_type, name)
+        assert client.wait_for_service(timeout_sec=timeout), f'no service {name}'
+        future = client.call_async(request)
+        assert self.spin_until(future.done, timeout), f'{name} did not answer'
+        self.node.destroy_client(client)
+        return future.result()
+
+    def set_parameters(self, node_name: str, **values):
+        """As `ros2 param set` does: one SetParameters call; returns the results."""
+        req = SetParameters.Request()
+        req.parameters = [ParameterMsg(name=k, value=to_value(v)) for k, v in values.items()]
+        return self.call(SetParameters, f'{node_name}/set_parameters', req).results
+
+    def get_parameters(self, node_name: str, *names):
+        req = GetParameters.Request()
+        req.names = list(names)
+        values = self.call(GetParameters, f'{node_name}/get_parameters', req).values
+        return [from_value(v) for v in values]
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def to_value(v) -> ParameterValue:
+    if isinstance(v, bool):
+        return ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=v)
+    if isinstance(v, int):
+        return ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=v)
+    if isinstance(v, float):
+        return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=v)
+    if isinstance(v, str):
+        return ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=v)
+    if isinstance(v, list):
+        return ParameterValue(type=ParameterType.PARAMETER_STRING_ARRAY, string_array_value=v)
+    raise TypeError(v)
+
+
+def from_value(v: ParameterValue):
+    return {ParameterType.PARAMETER_BOOL: lambda: v.bool_value,
+            ParameterType.PARAMETER_INTEGER: lambda: v.integer_value,
+            ParameterType.PARAMETER_DOUBLE: lambda: v.double_value,
+            ParameterType.PARAMETER_STRING: lambda: v.string_value,
+            ParameterType.PARAMETER_STRING_ARRAY: lambda: list(v.string_array_value),
+            }.get(v.type, lambda: None)()
+
+
+def stitch(messages) -> tuple[tuple[str, ...], np.ndarray]:
+    """Labels and all rows of a list of vibration messages (labels must agree)."""
+    blocks = [block_of(m) for m in messages]
+    labels = blocks[0].labels
+    assert all(b.labels == labels for b in blocks)
+    return labels, np.vstack([b.data for b in blocks])

@@ -1,0 +1,240 @@
+"""The simulator node over real DDS, in its own process, as a user runs it."""
+import math
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rcl_interfaces.srv import DescribeParameters
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from gear_vib_sim.params import DEFAULT_CHANNELS
+
+from rosutil import LATCHED, ROOT, NodeProcess, Probe, block_of, stitch
+
+FS = 51200.0
+pytestmark = pytest.mark.timeout(180)
+
+
+@pytest.fixture(scope='module')
+def sim():
+    with NodeProcess('simulator_node', '-r', '__ns:=/t_default') as node:
+        yield node
+
+
+@pytest.fixture
+def probe():
+    p = Probe()
+    yield p
+    p.close()
+
+
+def fault_fields(msg):
+    b = block_of(msg)
+    return dict(zip(b.labels, b.data[0]))
+
+
+def test_layout_channels_and_continuity(sim, probe):
+    msgs = probe.listen('/t_default/vibration')
+    assert probe.spin_until(lambda: len(msgs) >= 40, 30), 'no vibration messages'
+    first = block_of(msgs[0])
+    dims = msgs[0].layout.dim
+    assert dims[0].label == 'samples' and dims[0].size == 1024
+    assert dims[1].size == len(first.labels) and dims[0].stride == 1024 * dims[1].size
+    expected = ['time_s', 'pinion_angle_rad'] + [
+        c + ('_mps2' if c.endswith('accel') else '_m') for c in DEFAULT_CHANNELS]
+    assert list(first.labels) == expected
+    labels, rows = stitch(msgs[-30:])
+    t = rows[:, 0]
+    dt = np.diff(t)
+    # float64 holds ROS time (~1.8e9 s) to 0.24 us: the sample period 19.53 us +/- 2 %
+    assert np.all(np.abs(dt * FS - 1) < 0.02), 'a sample is lost, duplicated or out of order'
+    assert abs((t[-1] - t[0]) - (len(t) - 1) / FS) < 1e-5
+    angle = rows[:, 1]
+    speed = np.polyfit(t - t[0], angle, 1)[0]
+    assert speed == pytest.approx(2000 * 2 * math.pi / 60, rel=1e-4)
+    for i, lbl in enumerate(labels[2:], start=2):
+        assert np.all(np.isfinite(rows[:, i])) and np.std(rows[:, i]) > 0, lbl
+    # ROS time: within a second of the probe's clock
+    now = probe.node.get_clock().now().nanoseconds * 1e-9
+    assert abs(t[-1] - now) < 1.0
+
+
+def test_sample_count_follows_the_wall_clock(sim, probe):
+    msgs = probe.listen('/t_default/vibration')
+    assert probe.spin_until(lambda: len(msgs) >= 5, 20)
+    probe.spin_for(4.0)
+    stamps = probe.stamps['/t_default/vibration']
+    samples = sum(block_of(m).n for m in msgs[1:])
+    wall = stamps[-1] - stamps[0]
+    assert samples / wall == pytest.approx(FS, rel=0.03)
+
+
+def test_rejected_updates_say_why_and_change_nothing(sim, probe):
+    name = '/t_default/simulator'
+    cases = {
+        'load_torque_nm': (-5.0, 'load_torque_nm'),
+        'crack_depth_m': (4e-3, 'crack_depth_m'),
+        'crack_length_m': (0.03, 'crack_length_m'),
+        'module_m': (float('nan'), 'module_m'),
+        'pinion_speed_rpm': (19000.0, 'pinion_speed_rpm'),
+        'sample_rate_hz': (10000.0, 'sample_rate_hz'),
+        'channels': (['pinion_y_accel', 'bogus'], 'bogus'),
+        'pinion_bore_radius_m': (0.05, 'pinion_bore_radius_m'),
+        'pinion_teeth': (30.5, 'pinion_teeth'),
+    }
+    before = probe.get_parameters(name, *cases)
+    for param, (value, word) in cases.items():
+        res = probe.set_parameters(name, **{param: value})
+        assert len(res) == 1 and not res[0].successful, param
+        assert word in res[0].reason, (param, res[0].reason)
+    assert probe.get_parameters(name, *cases) == before
+    # an atomic pair where one is bad: neither applies
+    res = probe.set_parameters(name, load_torque_nm=30.0)
+    assert res[0].successful
+    msgs = probe.listen('/t_default/vibration')
+    assert probe.spin_until(lambda: len(msgs) >= 10, 20), 'node stopped publishing'
+    assert sim.proc.poll() is None
+    probe.set_parameters(name, load_torque_nm=60.0)
+
+
+def test_parameters_are_described_with_unit_and_range(sim, probe):
+    req = DescribeParameters.Request()
+    req.names = ['crack_depth_m', 'pinion_teeth', 'sample_rate_hz']
+    d = probe.call(DescribeParameters, '/t_default/simulator/describe_parameters',
+                   req).descriptors
+    assert 'Unit: m' in d[0].description and d[0].floating_point_range[0].to_value == 0.05
+    assert d[1].integer_range[0].from_value == 6
+    assert d[2].read_only and 'Read-only' in d[2].description
+
+
+def _shaft_order_amplitudes(rows, col, per_rev=1536):
+    """Amplitude spectrum of whole revolutions (2000 rpm, 51.2 kHz: 1536 samples each)."""
+    n = (len(rows) // per_rev) * per_rev
+    x = rows[-n:, col].reshape(-1, per_rev).mean(axis=0)  # time-synchronous average
+    return np.abs(np.fft.rfft(x)) / per_rev * 2
+
+
+def test_crack_change_shows_in_signal_and_fault_state(probe):
+    with NodeProcess('simulator_node', '-r', '__ns:=/t_crack') as node:
+        vib = probe.listen('/t_crack/vibration')
+        faults = probe.listen('/t_crack/fault_state', LATCHED)
+        assert probe.spin_until(lambda: len(vib) >= 50 and faults, 30)
+        labels, rows = stitch(vib[-48:])
+        col = labels.index('pinion_y_accel_mps2')
+        healthy = _shaft_order_amplitudes(rows, col)
+        assert fault_fields(faults[-1])['crack_depth_m'] == 0.0
+        res = probe.set_parameters('/t_crack/simulator', crack_depth_m=1.2e-3,
+                                   crack_depth_end_m=1.2e-3, crack_length_m=0.02)
+        assert all(r.successful for r in res)
+        target = dict(crack_depth_m=1.2e-3, crack_depth_end_m=1.2e-3, crack_length_m=0.02,
+                      crack_through_width=1.0)
+        assert probe.spin_until(lambda: all(
+            fault_fields(faults[-1])[k] == v for k, v in target.items()), 10), \
+            fault_fields(faults[-1])
+        n0 = len(vib)
+        assert probe.spin_until(lambda: len(vib) >= n0 + 60, 30)
+        labels, rows = stitch(vib[-48:])
+        cracked = _shaft_order_amplitudes(rows, col)
+        # sidebands of the mesh (order 30) at orders 29 and 31: absent when healthy
+        side_h = healthy[29] + healthy[31]
+        side_c = cracked[29] + cracked[31]
+        assert side_c > 20 * side_h
+        assert side_c > 1e-3 * cracked[30]
+        node_code, _, err = node.stop()
+        assert node_code == 0, err
+
+
+def test_two_namespaced_instances_side_by_side(probe):
+    a = NodeProcess('simulator_node', '-r', '__ns:=/gearbox_1')
+    b = NodeProcess('simulator_node', '-r', '__ns:=/gearbox_2', '-p', 'crack_depth_m:=0.001',
+                    '-p', 'crack_length_m:=0.01', '-p', 'pinion_speed_rpm:=1500.0')
+    try:
+        va, vb = probe.listen('/gearbox_1/vibration'), probe.listen('/gearbox_2/vibration')
+        fa = probe.listen('/gearbox_1/fault_state', LATCHED)
+        fb = probe.listen('/gearbox_2/fault_state', LATCHED)
+        assert probe.spin_until(lambda: len(va) > 10 and len(vb) > 10 and fa and fb, 30)
+        assert fault_fields(fa[-1])['crack_length_m'] == 0.0
+        assert fault_fields(fb[-1])['crack_length_m'] == 0.01
+        assert fault_fields(fb[-1])['pinion_speed_rpm'] == 1500.0
+    finally:
+        for node in (a, b):
+            code, _, err = node.stop(signal.SIGINT)
+            assert code == 0 and 'Traceback' not in err, err
+
+
+def test_reliable_qos_on_request(probe):
+    with NodeProcess('simulator_node', '-r', '__ns:=/t_rel', '-p', 'reliable:=true'):
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        msgs = probe.listen('/t_rel/vibration', reliable)
+        assert probe.spin_until(lambda: len(msgs) >= 5, 30)
+
+
+def test_crack_growth_scenario_runs_a_whole_life(probe):
+    args = ['-r', '__ns:=/t_grow', '-p', 'real_time_factor:=4.0', '-p', 'crack_depth_m:=1e-3',
+            '-p', 'crack_growth_rate_mps:=0.01', '-p', 'crack_depth_growth_rate_mps:=0.001',
+            '-p', 'crack_growth_step_s:=0.25']
+    with NodeProcess('simulator_node', *args):
+        faults = probe.listen('/t_grow/fault_state', LATCHED)
+        done = probe.spin_until(
+            lambda: faults and fault_fields(faults[-1])['crack_depth_end_m'] >= 1e-3, 40)
+        assert done, [fault_fields(f) for f in faults][-3:]
+        seen = [fault_fields(f) for f in faults]
+        lengths = [s['crack_length_m'] for s in seen]
+        q2 = [s['crack_depth_end_m'] for s in seen]
+        assert lengths == sorted(lengths) and q2 == sorted(q2)
+        assert any(0 < wc < 0.02 for wc in lengths)      # grew along the width first
+        first_q2 = next(i for i, v in enumerate(q2) if v > 0)
+        assert lengths[first_q2] == 0.02                 # depth only once through
+
+
+def test_bad_start_parameter_exits_with_a_reason():
+    node = NodeProcess('simulator_node', '-p', 'crack_depth_m:=0.01', '-p',
+                       'crack_length_m:=0.01')
+    code = node.proc.wait(timeout=30)
+    err = node.proc.stderr.read()
+    assert code == 2 and 'crack_depth_m' in err and 'Traceback' not in err
+
+
+def test_colcon_build_and_ros2_run_lookup(probe):
+    """Build with colcon, then find the executable the way `ros2 run` does: the package
+    in the ament index under AMENT_PREFIX_PATH, the file in <prefix>/lib/<package>/."""
+    colcon = shutil.which('colcon') or str(Path(sys.executable).parent / 'colcon')
+    with tempfile.TemporaryDirectory() as tmp:
+        subprocess.run([colcon, '--log-base', f'{tmp}/log', 'build', '--base-paths', str(ROOT),
+                        '--build-base', f'{tmp}/build', '--install-base', f'{tmp}/install'],
+                       check=True, capture_output=True, timeout=300, cwd=tmp)
+        prefix_path = f'{tmp}/install/gear_vib_sim'
+        lookup = subprocess.run(
+            [sys.executable, '-c', 'from ament_index_python.packages import get_package_prefix;'
+             'print(get_package_prefix("gear_vib_sim"))'],
+            env={'AMENT_PREFIX_PATH': prefix_path, 'PATH': '/usr/bin:/bin'},
+            capture_output=True, text=True, check=True)
+        prefix = Path(lookup.stdout.strip())
+        exe = prefix / 'lib' / 'gear_vib_sim' / 'simulator'
+        assert exe.is_file() and exe.stat().st_mode & 0o111
+        assert (prefix / 'share' / 'gear_vib_sim' / 'config' / 'gear_pair.yaml').is_file()
+        site = next((prefix / 'lib').glob('python3*/site-packages'))
+        node = NodeProcess('', '-r', '__ns:=/t_colcon', '--params-file',
+                           str(prefix / 'share' / 'gear_vib_sim' / 'config' / 'gear_pair.yaml'),
+                           cmd=[str(exe)], env={'PYTHONPATH': str(site),
+                                                'AMENT_PREFIX_PATH': prefix_path})
+        try:
+            msgs = probe.listen('/t_colcon/vibration')
+            assert probe.spin_until(lambda: len(msgs) >= 3, 30), node.proc.stderr.read()
+        finally:
+            code, _, err = node.stop()
+        assert code == 0, err
+
+
+def test_integer_for_a_float_parameter_is_accepted_as_float(sim, probe):
+    name = '/t_default/simulator'
+    res = probe.set_parameters(name, load_torque_nm=55)
+    assert res[0].successful, res[0].reason
+    value = probe.get_parameters(name, 'load_torque_nm')[0]
+    assert value == 55.0 and isinstance(value, float)
+    probe.set_parameters(name, load_torque_nm=60.0)
