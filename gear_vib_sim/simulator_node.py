@@ -119,8 +119,10 @@ class SimulatorNode(Node):
         return max(1, round(self._values['publish_period_s'] * self._sim.sample_rate))
 
     def _tick_period(self) -> float:
-        period = self._values['publish_period_s'] / self._values['real_time_factor']
-        return min(max(period, 0.002), 0.05)
+        """Wall-clock timer period: a quarter of a message's wall duration (a message goes
+        out at most that late), between 2 and 20 ms; each tick sends what is due."""
+        period = self._values['publish_period_s'] / self._values['real_time_factor'] / 4
+        return min(max(period, 0.002), 0.02)
 
     def _tick(self) -> None:
         self._switch_if_prepared()

@@ -86,3 +86,15 @@ def test_every_default_is_inside_its_own_range():
     for spec in SPECS.values():
         assert check_value(spec.name, spec.default) == spec.default
         assert spec.description and spec.unit
+
+
+def test_simulator_config_file_holds_the_node_defaults():
+    from gear_vib_sim.params import SIMULATOR_SPECS
+    path = CONFIG.parent / 'simulator.yaml'
+    data = yaml.safe_load(path.read_text())['/**/simulator']['ros__parameters']
+    assert set(data) == set(SIMULATOR_SPECS)
+    for name, value in data.items():
+        assert value == SIMULATOR_SPECS[name].default and type(value) is SIMULATOR_SPECS[
+            name].kind, name
+    assert load_params_file(path, 'simulator') == data
+    assert load_params_file(path, 'monitor') == {}

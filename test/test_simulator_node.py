@@ -219,8 +219,10 @@ def test_colcon_build_and_ros2_run_lookup(probe):
         assert exe.is_file() and exe.stat().st_mode & 0o111
         assert (prefix / 'share' / 'gear_vib_sim' / 'config' / 'gear_pair.yaml').is_file()
         site = next((prefix / 'lib').glob('python3*/site-packages'))
+        config = prefix / 'share' / 'gear_vib_sim' / 'config'
         node = NodeProcess('', '-r', '__ns:=/t_colcon', '--params-file',
-                           str(prefix / 'share' / 'gear_vib_sim' / 'config' / 'gear_pair.yaml'),
+                           str(config / 'gear_pair.yaml'), '--params-file',
+                           str(config / 'simulator.yaml'),
                            cmd=[str(exe)], env={'PYTHONPATH': str(site),
                                                 'AMENT_PREFIX_PATH': prefix_path})
         try:
