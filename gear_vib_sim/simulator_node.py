@@ -126,6 +126,7 @@ class SimulatorNode(Node):
 
     def _tick(self) -> None:
         self._switch_if_prepared()
+        self._submit()
         due = self._pacer.due(time.monotonic())
         spm = self._samples_per_message()
         sent = 0
@@ -176,10 +177,9 @@ class SimulatorNode(Node):
         if {'crack_growth_rate_mps', 'crack_depth_growth_rate_mps'} & set(run):
             self._growth = CrackGrowth(self._values['crack_growth_rate_mps'],
                                        self._values['crack_depth_growth_rate_mps'])
-        if model:
+        if model:  # prepared from the next tick on: changes set one by one coalesce
             with self._lock:
                 self._pending.update(model)
-            self._submit()
 
     def _submit(self) -> None:
         with self._lock:

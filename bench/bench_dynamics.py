@@ -1,0 +1,101 @@
+"""Speed of the dynamics simulator against solve_ivp on the same model; prints ratios.
+
+    python bench/bench_dynamics.py [--quick]
+
+"x real time" = seconds of signal at 51.2 kHz per second of one core.  The machine is
+shared and noisy: compare ratios measured side by side, not absolute times.  The
+solve_ivp baseline is a straightforward RK45 (rtol 1e-6) over the same equations
+(:func:`gear_vib_sim.dynamics.solve_reference` without restarts at the discontinuities),
+with its output evaluated at the 51.2 kHz sample times.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..'))
+
+from gear_vib_sim.dynamics import Simulator, solve_reference  # noqa: E402
+
+FS = 51200.0
+SETS = {'1 channel (pinion_y_accel)': ['pinion_y_accel'],
+        '4 accelerations': ['pinion_x_accel', 'pinion_y_accel', 'gear_x_accel',
+                            'gear_y_accel'],
+        'all 19 channels': None}
+
+
+def throughput(sim: Simulator, chunk: int, seconds: float) -> float:
+    """Signal seconds per wall second for repeated step(chunk)."""
+    n = 0
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        sim.step(chunk)
+        n += chunk
+    return n / FS / (time.perf_counter() - t0)
+
+
+def baseline(values: dict, revs: float, method='RK45', rtol=1e-6) -> float:
+    sim = Simulator(values, ['pinion_y_accel'])
+    n = int(revs * FS * 60 / values.get('pinion_speed_rpm', 2000.0))
+    times = np.arange(n) / FS
+    t0 = time.perf_counter()
+    solve_reference(sim.model.dyn, sim.state, 0.0, times, method=method, rtol=rtol,
+                    restart_at_discontinuities=False)
+    return n / FS / (time.perf_counter() - t0)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='shorter measurements')
+    args = parser.parse_args()
+    dur = 0.3 if args.quick else 1.0
+    cases = [('2000 rpm (1536 samples/rev: table replay)', {}),
+             ('2137 rpm (non-integer samples/rev: Hermite)', {'pinion_speed_rpm': 2137.0})]
+    for label, values in cases:
+        print(f'== {label}')
+        t0 = time.perf_counter()
+        Simulator(values, ['pinion_y_accel'])
+        print(f'   build (stiffness + propagators + periodic orbit): '
+              f'{time.perf_counter() - t0:.2f} s')
+        base = baseline(values, 0.5 if args.quick else 1.0)
+        print(f'   solve_ivp RK45 rtol 1e-6, same model:   {base:10.4f} x real time '
+              f'(1/{1 / base:.0f})')
+        for name, chans in SETS.items():
+            sim = Simulator(values, chans)
+            sim.step(int(FS))
+            for chunk in (1024, 51200):
+                r = throughput(sim, chunk, dur)
+                print(f'   steady, {name:27s} step({chunk:5d}): {r:9.0f} x real time   '
+                      f'{r / base:9.0f} x solve_ivp')
+        sim = Simulator(values, SETS['4 accelerations'])
+        sim.step(1024)
+        t0 = time.perf_counter()
+        prep = sim.prepare({'load_torque_nm': 30.0})
+        t_prep = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        sim.apply(prep)
+        t_apply = time.perf_counter() - t0
+        n = 0
+        t0 = time.perf_counter()
+        while sim._e is not None or sim._block is not None:
+            sim.step(1024)
+            n += 1024
+        dt = time.perf_counter() - t0
+        print(f'   update(load 60 -> 30 N m): prepare {t_prep:.2f} s, '
+              f'apply {t_apply * 1e3:.1f} ms; transient of {n / FS:.2f} s (until dropped) at {n / FS / dt:.0f} x real time')
+    print('== contact loss: 9800 rpm (mesh frequency on the 4.9 kHz mode), nonlinear path')
+    values = {'pinion_speed_rpm': 9800.0}
+    sim = Simulator(values, ['pinion_y_accel'])
+    r = throughput(sim, 1024, dur)
+    base = baseline(values, 1.0)
+    print(f'   piecewise contact/free-flight integration: {r:.2f} x real time; solve_ivp RK45 '
+          f'{base:.4f} x real time; ratio {r / base:.0f}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
