@@ -31,9 +31,23 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 from gear_vib_sim.channel_layout import decode  # noqa: E402
 
 
+def _stat(pid: int) -> list[str]:
+    return Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+
+
 def cpu_seconds(pid: int) -> float:
-    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    """utime + stime of the node and of its live child processes (the build worker)."""
+    total = 0.0
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            f = _stat(int(entry.name))
+        except OSError:
+            continue
+        if int(entry.name) == pid or int(f[1]) == pid:
+            total += int(f[11]) + int(f[12])
+    return total / os.sysconf('SC_CLK_TCK')
 
 
 def main() -> None:
@@ -111,7 +125,8 @@ def main() -> None:
           f'99th percentile {np.percentile(late, 99):.2f} ms, max {late.max():.2f} ms')
     print(f'  jitter of the lateness: p99 - median {np.percentile(late, 99) - np.median(late):.2f}'
           f' ms (publish period 20 ms)')
-    print(f'  node CPU: {100 * (cpu1 - cpu0) / (wall1 - wall0):.1f} % of one core')
+    print(f'  node CPU (with its build worker): {100 * (cpu1 - cpu0) / (wall1 - wall0):.1f} % '
+          'of one core')
     if args.change_every > 0:
         ok = sum(1 for f in futures if f.done() and all(r.successful for r in f.result().results))
         print(f'  crack changes sent: {changes} (every {args.change_every:g} s), accepted: {ok}; '

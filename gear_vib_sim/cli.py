@@ -6,6 +6,8 @@ Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.pa
 
     gear-vib stiffness [--params-file F] [-p name:=value ...] [--json] [--table3]
     gear-vib params [--markdown]
+    gear-vib simulate [--params-file F] [-p name:=value ...] --duration S --out FILE.npz
+    gear-vib indicators FILE.npz [--channel C] [--baseline HEALTHY.npz] [--json]
     gear-vib simulator [--ros-args ...]
 """
 from __future__ import annotations
@@ -126,6 +128,75 @@ def _cmd_stiffness(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- simulate / indicators -------------------------------------------------------------
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .dynamics import CHANNEL_UNITS, CHANNELS, Simulator
+    from .recording import save_recording
+
+    values = params_from_args(args)
+    channels = list(CHANNELS) if not args.channels else ['time_s', 'pinion_angle'] + [
+        c.strip() for c in args.channels.split(',') if c.strip()]
+    if args.duration <= 0 or not math.isfinite(args.duration):
+        raise ParameterError('--duration', 'must be a positive number of seconds')
+    sim = Simulator(values, channels=channels)
+    total = int(round(args.duration * sim.sample_rate))
+    chunk = int(sim.sample_rate)  # one simulated second per step
+    parts: dict[str, list] = {c: [] for c in sim.channels}
+    done = 0
+    while done < total:
+        n = min(chunk, total - done)
+        block = sim.step(n)
+        for c in sim.channels:
+            parts[c].append(block[c])
+        done += n
+        if not args.quiet and total > chunk:
+            print(f'\rsimulated {done / sim.sample_rate:.1f} / {args.duration:g} s',
+                  end='', file=sys.stderr)
+    if not args.quiet and total > chunk:
+        print(file=sys.stderr)
+    data = {c: np.concatenate(v) for c, v in parts.items()}
+    save_recording(args.out, data, sim.sample_rate, {c: CHANNEL_UNITS[c] for c in data},
+                   values, compress=args.compress)
+    if not args.quiet:
+        print(f'wrote {args.out}: {len(data)} channels x {total} samples at '
+              f'{sim.sample_rate:g} Hz', file=sys.stderr)
+    return 0
+
+
+def _cmd_indicators(args: argparse.Namespace) -> int:
+    from .recording import load_recording
+    from .report import indicator_report
+
+    try:
+        rec = load_recording(args.file)
+        base = load_recording(args.baseline) if args.baseline else None
+        harmonics = [int(h) for h in args.harmonics.split(',')]
+        report = indicator_report(rec, args.channel, harmonics, args.sidebands, base)
+    except (OSError, ValueError) as exc:
+        print(f'gear-vib: {exc}', file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    u = report['unit']
+    print(f"{report['channel']} [{u}], {report['duration_s']:.3f} s at "
+          f"{report['sample_rate_hz']:g} Hz, mesh {report['mesh_frequency_hz']:.2f} Hz, "
+          f"TSA over {report['revolutions_averaged']} revolutions")
+    raw, res = report['raw'], report['tsa_residual']
+    print(f"raw signal:    RMS {raw['rms']:.4e}  kurtosis {raw['kurtosis']:.3f}  "
+          f"crest factor {raw['crest_factor']:.3f}")
+    print(f"TSA residual:  RMS {res['rms']:.4e}  kurtosis {res['kurtosis']:.3f}")
+    if 'method2_residual' in report:
+        m2 = report['method2_residual']
+        print(f"Method 2:      RMS {m2['rms']:.4e}  kurtosis {m2['kurtosis']:.3f} "
+              '(minus the baseline recording)')
+    print(f"FM0 {report['fm0']:.4f}   FM4 {report['fm4']:.3f}   SER {report['ser']:.4e}")
+    for line in report['lines']:
+        side = '  '.join(f"{sb['k']:+d}: {sb['amplitude']:.3e}" for sb in line['sidebands'])
+        print(f"  {line['mesh_hz']:8.1f} Hz  {line['mesh_amplitude']:.4e}   sidebands {side}")
+    return 0
+
+
 # -- ROS nodes --------------------------------------------------------------------------
 def _cmd_node(module: str) -> Command:
     def run(args: argparse.Namespace) -> int:
@@ -182,6 +253,28 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument('--points-per-mesh', type=int, default=64, metavar='N',
                     help='angular resolution of the mesh curve (default 64)')
     st.set_defaults(func=_cmd_stiffness)
+
+    sm = sub.add_parser('simulate', help='simulate a run and write it to an .npz file')
+    _add_param_args(sm)
+    sm.add_argument('--duration', type=float, required=True, metavar='S',
+                    help='simulated seconds')
+    sm.add_argument('--out', required=True, metavar='FILE.npz')
+    sm.add_argument('--channels', default='', metavar='A,B,...',
+                    help='channels to write (default: all; time_s and pinion_angle always)')
+    sm.add_argument('--compress', action='store_true', help='np.savez_compressed')
+    sm.add_argument('--quiet', action='store_true')
+    sm.set_defaults(func=_cmd_simulate)
+
+    ic = sub.add_parser('indicators', help='RMS, kurtosis, sidebands, ... of a recording')
+    ic.add_argument('file', metavar='FILE.npz')
+    ic.add_argument('--channel', default='pinion_y_accel')
+    ic.add_argument('--harmonics', default='1,2,3,4', metavar='H,H,...')
+    ic.add_argument('--sidebands', type=int, default=3, metavar='N')
+    ic.add_argument('--baseline', metavar='HEALTHY.npz',
+                    help="healthy recording at the same operating point: adds the paper's "
+                         "'Method 2' residual")
+    ic.add_argument('--json', action='store_true')
+    ic.set_defaults(func=_cmd_indicators)
 
     si = sub.add_parser('simulator', help='run the simulator ROS 2 node (needs the [ros] '
                                           'extra); arguments after it go to ROS, e.g. '

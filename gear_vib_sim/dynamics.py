@@ -65,7 +65,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 import scipy.linalg
@@ -74,6 +74,7 @@ from .geometry import GearPair
 from .params import SPECS, ParameterError, check_value, resolve
 
 __all__ = ['CHANNELS', 'CHANNEL_UNITS', 'STATE_NAMES', 'GearDynamics', 'PeriodicModel',
+           'build_model',
            'Prepared', 'Simulator', 'solve_reference']
 
 STATE_NAMES = ('pinion_x', 'pinion_y', 'gear_x', 'gear_y', 'pinion_angle', 'gear_angle')
@@ -797,6 +798,14 @@ def solve_reference(dyn: GearDynamics, x0: np.ndarray, phase0: float, times: np.
 
 
 # -- the streaming simulator ----------------------------------------------------------------
+def build_model(values: Mapping[str, Any], state_channels: Sequence[str], sample_rate: float,
+                phase_offset: float | None, steps_per_period: float,
+                options: Mapping[str, Any] | None = None) -> PeriodicModel:
+    """The model of one operating point (module level, so a worker process can run it)."""
+    dyn = GearDynamics(values, **dict(options or {}))
+    return PeriodicModel(dyn, state_channels, sample_rate, phase_offset, steps_per_period)
+
+
 @dataclass
 class Prepared:
     """A validated operating point, ready for :meth:`Simulator.apply`.
@@ -890,10 +899,14 @@ class Simulator:
             raise ParameterError('state', 'must be 12 finite numbers')
         self._restart(np.concatenate([x, [1.0]]))
 
-    def prepare(self, changes: Mapping[str, Any]) -> Prepared:
+    def prepare(self, changes: Mapping[str, Any], build: Callable | None = None) -> Prepared:
         """Validate ``changes`` and build the new operating point: the expensive part (mesh
         stiffness and propagators, 0.1-1 s), safe to run off the timer thread while
-        :meth:`step` goes on.  Raises ParameterError and changes nothing on bad input."""
+        :meth:`step` goes on.  Raises ParameterError and changes nothing on bad input.
+
+        ``build(fn, *args)``: how to call :func:`build_model` (default: here); the
+        simulator node passes one that runs it in a worker process, so that the build does
+        not compete with publishing for the interpreter lock."""
         base = dict(self._values)
         checked = {}
         for name, value in dict(changes).items():
@@ -907,7 +920,10 @@ class Simulator:
             return Prepared(values, base, checked, self._model)
         offset = self._offset if (values['pinion_speed_rpm'] == base['pinion_speed_rpm']
                                   and self._aligned) else None
-        return Prepared(values, base, checked, self._build(values, offset))
+        call = build or (lambda fn, *args: fn(*args))
+        model = call(build_model, values, self._state_ch, self.sample_rate, offset, self._steps,
+                     self._options)
+        return Prepared(values, base, checked, model)
 
     def apply(self, prepared: Prepared) -> None:
         """Switch to a prepared operating point at the next sample (cheap).  The state is
@@ -971,8 +987,8 @@ class Simulator:
 
     # -- internals: models and anchors --------------------------------------------------
     def _build(self, values, offset) -> PeriodicModel:
-        dyn = GearDynamics(values, **self._options)
-        return PeriodicModel(dyn, self._state_ch, self.sample_rate, offset, self._steps)
+        return build_model(values, self._state_ch, self.sample_rate, offset, self._steps,
+                           self._options)
 
     def _set_model(self, model: PeriodicModel, n_anchor: int, theta: float,
                    theta_gear: float) -> None:

@@ -19,29 +19,37 @@ waits for them.  No physics here: this file only moves parameters in and message
 """
 from __future__ import annotations
 
-import array
-import sys
-import threading
-import time
-from concurrent.futures import Future, ThreadPoolExecutor
-from typing import Any
+import os
 
-import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+# One BLAS thread: idle OpenBLAS threads busy-wait, and this node's matrices are small.
+# Set before numpy is imported; the build worker inherits it.
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+
+import array  # noqa: E402
+import multiprocessing  # noqa: E402
+import signal  # noqa: E402
+import sys  # noqa: E402
+import threading  # noqa: E402
+import time  # noqa: E402
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor  # noqa: E402
+from typing import Any  # noqa: E402
+
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,  # noqa: E402
                        qos_profile_sensor_data)
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 
-from . import channel_layout as layout
-from .crack_growth import CrackGrowth
-from .dynamics import CHANNEL_UNITS, CHANNELS, Simulator
-from .params import SIMULATOR_SPECS, SPECS, ParameterError
-from .realtime import Pacer
-from .ros_params import changes_of, check_changes, coerce_integers, declare_specs, result
-from .validation import check_channels, check_consistency
+from . import channel_layout as layout  # noqa: E402
+from .crack_growth import CrackGrowth  # noqa: E402
+from .dynamics import CHANNEL_UNITS, CHANNELS, Simulator  # noqa: E402
+from .params import SIMULATOR_SPECS, SPECS, ParameterError  # noqa: E402
+from .realtime import Pacer  # noqa: E402
+from .ros_params import changes_of, check_changes, coerce_integers, declare_specs, result  # noqa: E402
+from .validation import check_channels, check_consistency  # noqa: E402
 
 __all__ = ['SimulatorNode', 'main', 'FAULT_STATE_FIELDS', 'array_message']
 
@@ -90,7 +98,14 @@ class SimulatorNode(Node):
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._fault_pub = self.create_publisher(Float64MultiArray, 'fault_state', latched)
 
+        # prepare() waits in a thread; the build itself runs in a worker process so that it
+        # does not hold the interpreter lock that publishing needs (spawned: no fork of a
+        # process with DDS threads; it ignores SIGINT, the node shuts it down).
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='prepare')
+        self._workers = ProcessPoolExecutor(
+            max_workers=1, mp_context=multiprocessing.get_context('spawn'),
+            initializer=_worker_init)
+        self._workers.submit(_worker_ready)  # start it now, not at the first change
         self._lock = threading.Lock()
         self._pending: dict[str, Any] = {}
         self._future: Future | None = None
@@ -186,7 +201,18 @@ class SimulatorNode(Node):
             if self._future is not None or not self._pending:
                 return
             self._in_flight, self._pending = self._pending, {}
-            self._future = self._pool.submit(self._sim.prepare, dict(self._in_flight))
+            self._future = self._pool.submit(self._sim.prepare, dict(self._in_flight),
+                                             self._remote)
+
+    def _remote(self, fn, *args):
+        """Run fn(*args) in the worker process (falls back to here if it died)."""
+        try:
+            return self._workers.submit(fn, *args).result()
+        except Exception as err:  # noqa: BLE001 - BrokenProcessPool and the like
+            if isinstance(err, ParameterError):
+                raise
+            self.get_logger().warning(f'build worker failed ({err!r}); building in-process')
+            return fn(*args)
 
     def _switch_if_prepared(self) -> None:
         future = self._future
@@ -232,7 +258,17 @@ class SimulatorNode(Node):
 
     def destroy_node(self) -> None:
         self._pool.shutdown(wait=False, cancel_futures=True)
+        self._workers.shutdown(wait=False, cancel_futures=True)
         super().destroy_node()
+
+
+def _worker_init() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _worker_ready() -> bool:
+    import gear_vib_sim.dynamics  # noqa: F401 - warm the worker's imports
+    return True
 
 
 def main(args: list[str] | None = None) -> int:

@@ -73,3 +73,46 @@ def test_bad_parameter_exits_2_with_its_name(arg, name):
     proc = gear_vib('stiffness', '-p', arg, check=False)
     assert proc.returncode == 2
     assert name in proc.stderr and proc.stdout == ''
+
+
+def test_simulate_writes_every_channel_and_indicators_reads_it(tmp_path):
+    healthy, cracked = tmp_path / 'h.npz', tmp_path / 'c.npz'
+    gear_vib('simulate', '--duration', '0.3', '--out', str(healthy), '--quiet')
+    gear_vib('simulate', '--duration', '0.3', '--out', str(cracked), '--quiet',
+             '-p', 'crack_depth_m:=1.2e-3', '-p', 'crack_depth_end_m:=1.2e-3',
+             '-p', 'crack_length_m:=0.02')
+    import numpy as np
+    from gear_vib_sim.dynamics import CHANNELS
+    with np.load(healthy) as data:
+        assert set(CHANNELS) <= set(data.files)
+        assert float(data['sample_rate_hz']) == 51200.0
+        assert data['time_s'].size == round(0.3 * 51200)
+        params = json.loads(str(data['params_json']))
+        units = json.loads(str(data['units_json']))
+    assert params['crack_depth_m'] == 0.0 and units['pinion_y_accel'] == 'm/s^2'
+    with np.load(cracked) as data:
+        assert json.loads(str(data['params_json']))['crack_length_m'] == 0.02
+    h = json.loads(gear_vib('indicators', str(healthy), '--json').stdout)
+    c = json.loads(gear_vib('indicators', str(cracked), '--json', '--baseline',
+                            str(healthy)).stdout)
+    assert h['mesh_frequency_hz'] == 1000.0 and h['revolutions_averaged'] >= 8
+    # the crack adds the first-order sidebands of the 4th harmonic (the paper's Fig. 14)
+    side = [sb['amplitude'] for line in c['lines'] if line['harmonic'] == 4
+            for sb in line['sidebands'] if abs(sb['k']) == 1]
+    side_h = [sb['amplitude'] for line in h['lines'] if line['harmonic'] == 4
+              for sb in line['sidebands'] if abs(sb['k']) == 1]
+    assert min(side) > 5 * max(side_h)
+    assert c['method2_residual']['rms'] > 0 and 'method2_residual' not in h
+    text = gear_vib('indicators', str(cracked), '--channel', 'pinion_y_disp').stdout
+    assert 'pinion_y_disp [m]' in text and 'FM4' in text
+
+
+def test_indicators_rejects_a_file_that_is_not_a_recording(tmp_path):
+    import numpy as np
+    bad = tmp_path / 'bad.npz'
+    np.savez(bad, x=np.zeros(3))
+    proc = gear_vib('indicators', str(bad), check=False)
+    assert proc.returncode == 2 and 'not a gear_vib_sim recording' in proc.stderr
+    proc = gear_vib('simulate', '--duration', '-1', '--out', str(tmp_path / 'x.npz'),
+                    check=False)
+    assert proc.returncode == 2 and '--duration' in proc.stderr

@@ -1,0 +1,74 @@
+"""Indicator report of one channel of a recording (what ``gear-vib indicators`` prints).
+
+Time-domain RMS, kurtosis and crest factor (paper Eqs. 23-24) of the raw signal; from the
+time-synchronous average over whole pinion revolutions (resampled from the
+``pinion_angle`` channel): the mesh-harmonic and sideband amplitudes (exact shaft-order
+bins), the residual (TSA minus regular: shaft orders 1-2 and the mesh harmonics) with its
+RMS and kurtosis, FM0, FM4 (on the difference signal), SER; and, when a healthy baseline
+recording of the same operating point is given, the paper's "Method 2" residual (cracked
+minus healthy) with its RMS and kurtosis.
+
+Pure module: no ROS import.
+"""
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from . import indicators as ind
+from .recording import Recording
+
+__all__ = ['indicator_report']
+
+
+def _tsa(rec: Recording, channel: str, points_per_rev: int) -> np.ndarray:
+    return ind.tsa_from_angle(rec.channels[channel], rec.channels['pinion_angle'],
+                              points_per_rev).signal
+
+
+def indicator_report(rec: Recording, channel: str = 'pinion_y_accel',
+                     harmonics: Sequence[int] = (1, 2, 3, 4), n_sidebands: int = 3,
+                     baseline: Recording | None = None,
+                     points_per_rev: int = 2048) -> dict[str, Any]:
+    """Indicators of ``channel`` (see the module docstring); amplitudes in its unit."""
+    if channel not in rec.channels:
+        raise ValueError(f'no channel {channel!r}; the file has: {", ".join(sorted(rec.channels))}')
+    if 'pinion_angle' not in rec.channels:
+        raise ValueError('the recording has no pinion_angle channel (needed for the TSA)')
+    x = rec.channels[channel]
+    teeth = int(rec.params['pinion_teeth'])
+    rpm = float(rec.params['pinion_speed_rpm'])
+    shaft_hz, mesh_hz = rpm / 60.0, teeth * rpm / 60.0
+    tsa = _tsa(rec, channel, points_per_rev)
+    parts = ind.decompose_tsa(tsa, teeth)
+    amps = ind.sideband_amplitudes(parts.amplitudes, teeth, list(harmonics), n_sidebands)
+    orders = ind.sideband_orders(teeth, list(harmonics), n_sidebands)
+    lines = []
+    for h, row_a, row_o in zip(harmonics, amps, orders):
+        lines.append({'harmonic': int(h), 'mesh_hz': h * mesh_hz,
+                      'mesh_amplitude': float(row_a[n_sidebands]),
+                      'sidebands': [{'k': int(o - h * teeth), 'hz': float(o * shaft_hz),
+                                     'amplitude': float(a)}
+                                    for o, a in zip(row_o, row_a) if o != h * teeth]})
+    revs = int(np.floor(rec.channels['pinion_angle'][-1] / (2 * np.pi))
+               - np.ceil(rec.channels['pinion_angle'][0] / (2 * np.pi)))
+    out: dict[str, Any] = {
+        'channel': channel, 'unit': rec.units.get(channel, ''),
+        'duration_s': rec.duration_s, 'sample_rate_hz': rec.sample_rate_hz,
+        'mesh_frequency_hz': mesh_hz, 'shaft_frequency_hz': shaft_hz,
+        'revolutions_averaged': revs,
+        'raw': {'rms': ind.rms(x), 'kurtosis': ind.kurtosis(x),
+                'crest_factor': ind.crest_factor(x, centre=True)},
+        'tsa_residual': {'rms': ind.rms(parts.residual), 'kurtosis': ind.kurtosis(parts.residual)},
+        'fm0': ind.fm0(tsa, teeth), 'fm4': ind.fm4(parts.difference),
+        'ser': ind.tsa_sideband_energy_ratio(parts.amplitudes, teeth, 1, 6),
+        'lines': lines,
+    }
+    if baseline is not None:
+        if channel not in baseline.channels:
+            raise ValueError(f'the baseline has no channel {channel!r}')
+        n = min(len(x), len(baseline.channels[channel]))
+        r = ind.method2_residual(x[:n], baseline.channels[channel][:n])
+        out['method2_residual'] = {'rms': ind.rms(r), 'kurtosis': ind.kurtosis(r)}
+    return out
