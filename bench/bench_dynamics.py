@@ -86,7 +86,8 @@ def main() -> int:
             n += 1024
         dt = time.perf_counter() - t0
         print(f'   update(load 60 -> 30 N m): prepare {t_prep:.2f} s, '
-              f'apply {t_apply * 1e3:.1f} ms; transient of {n / FS:.2f} s (until dropped) at {n / FS / dt:.0f} x real time')
+              f'apply {t_apply * 1e3:.1f} ms; transient of {n / FS:.2f} s (until dropped) '
+              f'at {n / FS / dt:.0f} x real time')
     print('== contact loss: 9800 rpm (mesh frequency on the 4.9 kHz mode), nonlinear path')
     values = {'pinion_speed_rpm': 9800.0}
     sim = Simulator(values, ['pinion_y_accel'])

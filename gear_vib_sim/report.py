@@ -33,7 +33,8 @@ def indicator_report(rec: Recording, channel: str = 'pinion_y_accel',
                      points_per_rev: int = 2048) -> dict[str, Any]:
     """Indicators of ``channel`` (see the module docstring); amplitudes in its unit."""
     if channel not in rec.channels:
-        raise ValueError(f'no channel {channel!r}; the file has: {", ".join(sorted(rec.channels))}')
+        known = ', '.join(sorted(rec.channels))
+        raise ValueError(f'no channel {channel!r}; the file has: {known}')
     if 'pinion_angle' not in rec.channels:
         raise ValueError('the recording has no pinion_angle channel (needed for the TSA)')
     x = rec.channels[channel]

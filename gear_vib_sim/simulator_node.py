@@ -39,8 +39,8 @@ import rclpy  # noqa: E402
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,  # noqa: E402
-                       qos_profile_sensor_data)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile  # noqa: E402
+from rclpy.qos import qos_profile_sensor_data, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 
 from . import channel_layout as layout  # noqa: E402
@@ -48,7 +48,8 @@ from .crack_growth import CrackGrowth  # noqa: E402
 from .dynamics import CHANNEL_UNITS, CHANNELS, Simulator  # noqa: E402
 from .params import SIMULATOR_SPECS, SPECS, ParameterError  # noqa: E402
 from .realtime import Pacer  # noqa: E402
-from .ros_params import changes_of, check_changes, coerce_integers, declare_specs, result  # noqa: E402
+from .ros_params import (changes_of, check_changes, coerce_integers,  # noqa: E402
+                         declare_specs, result)
 from .validation import check_channels, check_consistency  # noqa: E402
 
 __all__ = ['SimulatorNode', 'main', 'FAULT_STATE_FIELDS', 'array_message']

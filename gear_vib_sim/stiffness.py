@@ -107,8 +107,9 @@ class Crack:
         if self.depth >= limit:
             raise ParameterError('crack_depth_m',
                                  f'{self.depth * 1e3:.4g} mm at {math.degrees(self.angle):.3g} '
-                                 f'deg reaches the tooth centre line (limit {limit * 1e3:.4g} mm); '
-                                 'the model of Eqs. 7-8 holds only up to it')
+                                 f'deg reaches the tooth centre line (limit '
+                                 f'{limit * 1e3:.4g} mm); the model of Eqs. 7-8 holds only '
+                                 'up to it')
 
 
 def hertz_stiffness(pair: GearPair) -> float:
