@@ -259,7 +259,11 @@ class SimulatorNode(Node):
 
     def destroy_node(self) -> None:
         self._pool.shutdown(wait=False, cancel_futures=True)
-        self._workers.shutdown(wait=False, cancel_futures=True)
+        # end the build worker now (a build in progress is of no use any more); a
+        # non-waiting shutdown leaves the pool's exit hook writing to a closed pipe
+        for proc in list(getattr(self._workers, '_processes', {}).values()):
+            proc.terminate()
+        self._workers.shutdown(wait=True, cancel_futures=True)
         super().destroy_node()
 
 

@@ -175,9 +175,10 @@ def test_reliable_qos_on_request(probe):
 
 
 def test_crack_growth_scenario_runs_a_whole_life(probe):
-    args = ['-r', '__ns:=/t_grow', '-p', 'real_time_factor:=4.0', '-p', 'crack_depth_m:=1e-3',
-            '-p', 'crack_growth_rate_mps:=0.01', '-p', 'crack_depth_growth_rate_mps:=0.001',
-            '-p', 'crack_growth_step_s:=0.25']
+    # 5 s (simulated) along the width, then 2 s in depth; at twice real time ~3.5 s
+    args = ['-r', '__ns:=/t_grow', '-p', 'real_time_factor:=2.0', '-p', 'crack_depth_m:=1e-3',
+            '-p', 'crack_growth_rate_mps:=0.004', '-p', 'crack_depth_growth_rate_mps:=0.0005',
+            '-p', 'crack_growth_step_s:=0.25', '-p', 'fault_state_period_s:=0.2']
     with NodeProcess('simulator_node', *args):
         faults = probe.listen('/t_grow/fault_state', LATCHED)
         done = probe.spin_until(
