@@ -3,7 +3,8 @@
 Time-domain RMS, kurtosis and crest factor (paper Eqs. 23-24) of the raw signal; from the
 time-synchronous average over whole pinion revolutions (resampled from the
 ``pinion_angle`` channel): the mesh-harmonic and sideband amplitudes (exact shaft-order
-bins), the residual (TSA minus regular: shaft orders 1-2 and the mesh harmonics) with its
+bins; the band-limited chirp-z TSA of :mod:`gear_vib_sim.order_spectrum` at constant
+speed, the spline TSA otherwise), the residual (TSA minus regular: shaft orders 1-2 and the mesh harmonics) with its
 RMS and kurtosis, FM0, FM4 (on the difference signal), SER; and, when a healthy baseline
 recording of the same operating point is given, the paper's "Method 2" residual (cracked
 minus healthy) with its RMS and kurtosis.
@@ -17,14 +18,19 @@ from typing import Any, Sequence
 import numpy as np
 
 from . import indicators as ind
+from .order_spectrum import SpeedVariationError, tsa_chirp_z
 from .recording import Recording
 
 __all__ = ['indicator_report']
 
 
-def _tsa(rec: Recording, channel: str, points_per_rev: int) -> np.ndarray:
-    return ind.tsa_from_angle(rec.channels[channel], rec.channels['pinion_angle'],
-                              points_per_rev).signal
+def _tsa(rec: Recording, channel: str, points_per_rev: int) -> tuple[np.ndarray, str]:
+    """The band-limited chirp-z TSA at constant speed, the spline TSA otherwise."""
+    x, angle = rec.channels[channel], rec.channels['pinion_angle']
+    try:
+        return tsa_chirp_z(x, angle, points_per_rev).signal, 'chirp-z'
+    except SpeedVariationError:
+        return ind.tsa_from_angle(x, angle, points_per_rev).signal, 'spline'
 
 
 def indicator_report(rec: Recording, channel: str = 'pinion_y_accel',
@@ -41,7 +47,7 @@ def indicator_report(rec: Recording, channel: str = 'pinion_y_accel',
     teeth = int(rec.params['pinion_teeth'])
     rpm = float(rec.params['pinion_speed_rpm'])
     shaft_hz, mesh_hz = rpm / 60.0, teeth * rpm / 60.0
-    tsa = _tsa(rec, channel, points_per_rev)
+    tsa, method = _tsa(rec, channel, points_per_rev)
     parts = ind.decompose_tsa(tsa, teeth)
     amps = ind.sideband_amplitudes(parts.amplitudes, teeth, list(harmonics), n_sidebands)
     orders = ind.sideband_orders(teeth, list(harmonics), n_sidebands)
@@ -58,7 +64,7 @@ def indicator_report(rec: Recording, channel: str = 'pinion_y_accel',
         'channel': channel, 'unit': rec.units.get(channel, ''),
         'duration_s': rec.duration_s, 'sample_rate_hz': rec.sample_rate_hz,
         'mesh_frequency_hz': mesh_hz, 'shaft_frequency_hz': shaft_hz,
-        'revolutions_averaged': revs,
+        'revolutions_averaged': revs, 'tsa_method': method,
         'raw': {'rms': ind.rms(x), 'kurtosis': ind.kurtosis(x),
                 'crest_factor': ind.crest_factor(x, centre=True)},
         'tsa_residual': {'rms': ind.rms(parts.residual), 'kurtosis': ind.kurtosis(parts.residual)},

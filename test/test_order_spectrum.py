@@ -1,0 +1,66 @@
+"""The band-limited (chirp-z) time-synchronous average."""
+import math
+
+import numpy as np
+import pytest
+
+from gear_vib_sim import indicators as ind
+from gear_vib_sim.order_spectrum import SpeedVariationError, tsa_chirp_z
+
+FS = 51200.0
+
+
+def shaft_signal(rpm, seconds, lines, phase0=0.3):
+    """Sum of shaft-locked sines {order: amplitude}, with its angle; no content above
+    Nyquist (so any line that appears elsewhere is an artefact of the method)."""
+    t = np.arange(int(seconds * FS)) / FS
+    omega = rpm / 60 * 2 * math.pi
+    angle = phase0 + omega * t
+    x = sum(a * np.cos(m * angle + 0.1 * m) for m, a in lines.items())
+    return x, angle
+
+
+def test_equals_the_exact_average_at_an_integer_number_of_samples_per_revolution():
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=1536 * 12)
+    angle = 2 * math.pi * np.arange(x.size) / 1536
+    exact = x.reshape(12, 1536).mean(axis=0)
+    got = tsa_chirp_z(x, angle, 1536)
+    # a Blackman-Harris-weighted average: equal on shaft-locked content, and noise
+    # averages down either way; compare the shaft-locked part only
+    y = np.tile(np.sin(2 * math.pi * 7 * np.arange(1536) / 1536), 12) + 0.2 * np.tile(
+        np.cos(2 * math.pi * 701 * np.arange(1536) / 1536), 12)
+    np.testing.assert_allclose(tsa_chirp_z(y, angle, 1536).signal, y[:1536], atol=1e-9)
+    assert got.n_revs == 12 and np.std(got.signal) < 3 * np.std(exact)
+
+
+@pytest.mark.parametrize('rpm', [2137.0, 1234.5])
+def test_high_orders_come_back_without_images(rpm):
+    lines = {30: 1.0, 60: 0.5, 120: 2.0, 600: 1.5, 690: 1.0}
+    x, angle = shaft_signal(rpm, 0.6, lines)
+    spr = FS / (rpm / 60)
+    assert max(lines) < spr / 2
+    amp = ind.order_amplitudes(tsa_chirp_z(x, angle, 2048).signal)
+    for m, a in lines.items():
+        assert amp[m] == pytest.approx(a, rel=1e-5)
+    others = np.delete(amp, list(lines))
+    assert others.max() < 1e-5 * max(lines.values())
+    # the spline TSA on the same signal shows images between the lines
+    spline = ind.order_amplitudes(ind.tsa_from_angle(x, angle, 2048).signal)
+    assert np.delete(spline, list(lines)).max() > 100 * others.max()
+
+
+def test_orders_above_the_sampling_nyquist_are_left_out():
+    x, angle = shaft_signal(2000.0, 0.3, {30: 1.0})
+    amp = ind.order_amplitudes(tsa_chirp_z(x, angle, 4096).signal)
+    assert amp[30] == pytest.approx(1.0, rel=1e-6)
+    assert np.all(amp[768:] < 1e-12)
+
+
+def test_a_varying_speed_is_refused():
+    t = np.arange(int(0.5 * FS)) / FS
+    angle = 2 * math.pi * (33.3 * t + 10 * t ** 2)   # +60 % over the record
+    with pytest.raises(SpeedVariationError):
+        tsa_chirp_z(np.sin(30 * angle), angle)
+    with pytest.raises(ValueError):
+        tsa_chirp_z(np.zeros(100), np.linspace(0, 1, 100))
