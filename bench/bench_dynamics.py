@@ -20,6 +20,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..'))
 
 from gear_vib_sim.dynamics import Simulator, solve_reference  # noqa: E402
+from gear_vib_sim.params import DEFAULT_CHANNELS  # noqa: E402
 
 FS = 51200.0
 SETS = {'1 channel (pinion_y_accel)': ['pinion_y_accel'],
@@ -88,6 +89,25 @@ def main() -> int:
         print(f'   update(load 60 -> 30 N m): prepare {t_prep:.2f} s, '
               f'apply {t_apply * 1e3:.1f} ms; transient of {n / FS:.2f} s (until dropped) '
               f'at {n / FS / dt:.0f} x real time')
+    print('== anti-alias filter (anti_alias_cutoff_hz 20480 = default, against 0 = off)')
+    filter_sets = {'4 accelerations': SETS['4 accelerations'],
+                   '8 node defaults': DEFAULT_CHANNELS, 'all 19 channels': None}
+    for label, values in cases:
+        for name, chans in filter_sets.items():
+            rates, builds = {}, {}
+            for cutoff in (0.0, 20480.0):
+                v = dict(values, anti_alias_cutoff_hz=cutoff)
+                sim = Simulator(v, chans)
+                sim.step(int(FS))
+                t0 = time.perf_counter()
+                sim.prepare({'load_torque_nm': 30.0})
+                builds[cutoff] = time.perf_counter() - t0
+                rates[cutoff] = [throughput(sim, chunk, dur) for chunk in (1024, 51200)]
+            on, off = rates[20480.0], rates[0.0]
+            print(f'   {label.split(" (")[0]}, {name:15s}: filter on {on[0]:6.0f} / {on[1]:6.0f}, '
+                  f'off {off[0]:6.0f} / {off[1]:6.0f} x real time (step 1024 / 51200); '
+                  f'prepare {builds[20480.0]:.2f} s on, {builds[0.0]:.2f} s off '
+                  f'(+{builds[20480.0] - builds[0.0]:.2f} s)')
     print('== contact loss: 9800 rpm (mesh frequency on the 4.9 kHz mode), nonlinear path')
     values = {'pinion_speed_rpm': 9800.0}
     sim = Simulator(values, ['pinion_y_accel'])

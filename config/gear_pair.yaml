@@ -44,3 +44,4 @@
     noise_accel_mps2: 0.0  # m/s^2
     noise_disp_m: 0.0  # m
     noise_seed: 0  # 1
+    anti_alias_cutoff_hz: 20480.0  # Hz

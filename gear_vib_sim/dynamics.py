@@ -50,6 +50,14 @@ orbit is a table replayed by index.  Otherwise each channel is a cubic Hermite p
 per interval (value and time derivative at both ends, one-sided at the discontinuities)
 evaluated at the sample angles.
 
+Anti-alias filter (``anti_alias_cutoff_hz``, 0 = off): the sensor channels (``*_disp``,
+``*_vel``, ``*_accel``) of the periodic orbit are filtered in continuous time by an ideal
+zero-phase brick-wall at the cutoff: the line spectrum of the orbit up to the cutoff order
+is integrated from the Hermite polynomials (:meth:`PeriodicModel._build_filter`) and
+evaluated at the sample phases (an inverse FFT table at integer samples per revolution, a
+band-limited quintic table otherwise).  The deviation from the periodic orbit (transients,
+contact loss) is added unfiltered.  Noise comes after the filter.
+
 Contact loss (``N < 0`` predicted anywhere on the grid of a revolution) switches that
 revolution to a piecewise integration of the true nonlinear equations: the same contact
 propagators, a free-flight propagator while the teeth are apart, and the switching instant
@@ -366,7 +374,8 @@ class PeriodicModel:
     """
 
     def __init__(self, dyn: GearDynamics, channels: Sequence[str], sample_rate: float,
-                 phase_offset: float | None = 0.0, steps_per_period: float = 12.0):
+                 phase_offset: float | None = 0.0, steps_per_period: float = 12.0,
+                 anti_alias_cutoff_hz: float = 0.0):
         self.dyn = dyn
         self.channels = _state_channels(channels)
         self.sample_rate = float(sample_rate)
@@ -384,6 +393,7 @@ class PeriodicModel:
             self._build_sample_tables_exact()
         else:
             self._build_hermite_tables()
+        self._build_filter(float(anti_alias_cutoff_hz))
 
     # -- grid ------------------------------------------------------------------------
     def _build_grid(self, h_max: float, phase_offset: float | None) -> None:
@@ -393,10 +403,12 @@ class PeriodicModel:
             sub = max(1, int(math.ceil(self.dphi_sample / h_max)))
             base = phase_offset + self.dphi_sample * np.arange(p * sub) / sub
             self.phase_offset, self.substeps = float(phase_offset), sub
+            self._base = (float(phase_offset), self.dphi_sample / sub, p * sub)
         else:
             n = max(8, int(math.ceil(_TWO_PI / h_max)))
             base = _TWO_PI * np.arange(n) / n
             self.phase_offset, self.substeps = None, None
+            self._base = (0.0, _TWO_PI / n, n)
         disc = dyn.discontinuities()
         j = np.searchsorted(disc, base)
         for cand in (np.clip(j - 1, 0, len(disc) - 1), np.clip(j, 0, len(disc) - 1)):
@@ -538,8 +550,10 @@ class PeriodicModel:
             return self.table
         return None
 
-    def hermite(self, phase: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Periodic orbit's channels at revolution phases (n,) -> (n_ch, n), into ``out``.
+    def hermite(self, phase: np.ndarray, out: np.ndarray | None = None,
+                coef: np.ndarray | None = None) -> np.ndarray:
+        """Periodic orbit's channels at revolution phases (n,) -> (n_ch, n), into ``out``
+        (unfiltered point values; ``coef``: a row subset of :attr:`coef`).
 
         The interval of each phase comes from a uniform cell table plus a few compares (the
         grid is uniform apart from the inserted discontinuities), cheaper than a search.
@@ -554,7 +568,7 @@ class PeriodicModel:
         for _ in range(self._cell_passes):
             i += ps >= self.nodes[i + 1]
         u = (phase - self.nodes[i]) * self.inv_dphi[i]
-        c = self.coef
+        c = self.coef if coef is None else coef
         if out is None:
             out = np.empty((c.shape[1], len(phase)))
         np.multiply(c[3].take(i, axis=1), u, out=out)
@@ -563,6 +577,145 @@ class PeriodicModel:
         out += c[1].take(i, axis=1)
         out *= u
         out += c[0].take(i, axis=1)
+        return out
+
+    # -- the anti-alias filter (continuous time, before sampling) ---------------------------
+    def _build_filter(self, cutoff_hz: float) -> None:
+        """Line spectrum of the sensor channels of the periodic orbit up to the cutoff.
+
+        The ideal (zero-phase brick-wall) filter keeps shaft orders m with m f_shaft <=
+        cutoff unchanged and removes the rest, so the filtered periodic orbit is the
+        truncated Fourier series sum_{|m| <= M} c_m exp(i m phi).  The c_m are integrals of
+        the per-interval cubic Hermite polynomials of the orbit (exact one-sided values and
+        derivatives at every discontinuity, so the jumps and their 1/m tails are in them),
+        computed by Gauss-Legendre quadrature per interval (exact to ~1e-14 for a cubic times
+        exp(-i m phi) at the interval lengths used): an FFT over the uniform base grid plus a
+        direct sum over the intervals split by a discontinuity.  The systematic low-pass of
+        cubic Hermite interpolation on the uniform grid (about (m dphi)^4 / 720, 7e-5 at
+        order 360 at 2000 rpm) is divided out.
+        """
+        self.anti_alias_cutoff_hz = cutoff_hz
+        self.sensor_rows = [i for i, c in enumerate(self.channels)
+                            if c.endswith(('_disp', '_vel', '_accel'))]
+        self.other_rows = [i for i in range(len(self.channels)) if i not in self.sensor_rows]
+        self.filtering = cutoff_hz > 0.0 and bool(self.sensor_rows)
+        self.spectrum = self._fine = None
+        self.orders_max = None
+        if not self.filtering:
+            return
+        f_shaft = self.dyn.omega / _TWO_PI
+        m_max = int(math.floor(cutoff_hz / f_shaft * (1.0 + 1e-12)))
+        self.orders_max = m_max
+        if self.coef is None:
+            self._build_hermite_tables()
+        self._coef_sensor = np.ascontiguousarray(self.coef[:, self.sensor_rows])
+        self._coef_other = np.ascontiguousarray(self.coef[:, self.other_rows])
+        self.spectrum = self._line_spectrum(self._coef_sensor, m_max)
+
+    def _line_spectrum(self, coef: np.ndarray, m_max: int) -> np.ndarray:
+        """c_m = 1/(2 pi) int_0^{2 pi} y(phi) exp(-i m phi) dphi, m = 0..m_max, of the
+        piecewise cubic (4, n_ch, K) on the grid: (n_ch, m_max + 1) complex."""
+        nodes, dphi = self.nodes, np.diff(self.nodes)
+        phi0, delta, n_base = self._base
+        n_ch = coef.shape[1]
+        orders = np.arange(m_max + 1)
+        ng = _gauss_points(m_max * float(dphi.max()))
+        x, wg = np.polynomial.legendre.leggauss(ng)
+        u, wg = 0.5 * (x + 1.0), 0.5 * wg
+        y = coef[0][..., None] + u * (coef[1][..., None] + u * (
+            coef[2][..., None] + u * coef[3][..., None]))                # (n_ch, K, ng)
+        j = np.rint((nodes[:-1] - phi0) / delta)
+        regular = ((np.abs(dphi - delta) < 1e-13)
+                   & (np.abs(nodes[:-1] - (phi0 + j * delta)) < 1e-13))
+        c = np.zeros((n_ch, m_max + 1), dtype=complex)
+        if regular.any():           # uniform base intervals: one FFT per Gauss point
+            g = np.zeros((n_ch, ng, n_base))
+            g[:, :, j[regular].astype(np.intp) % n_base] = y[:, regular].transpose(0, 2, 1)
+            big = np.fft.fft(g, axis=-1)[:, :, orders % n_base]          # (n_ch, ng, M+1)
+            ph = np.exp(-1j * np.outer(phi0 + u * delta, orders)) * (wg * delta)[:, None]
+            c += np.einsum('cgm,gm->cm', big, ph)
+        irr = np.flatnonzero(~regular)
+        if len(irr):                # intervals split by a discontinuity: direct sum
+            pts = (nodes[irr, None] + u * dphi[irr, None]).ravel()
+            yw = (y[:, irr] * (wg * dphi[irr, None])).reshape(n_ch, -1)
+            step = max(1, int(4e6 // (m_max + 1)))
+            for a in range(0, len(pts), step):
+                e = np.exp(-1j * np.outer(pts[a:a + step], orders))
+                c += yw[:, a:a + step] @ e
+        c /= _TWO_PI
+        if regular.any():           # the low-pass of cubic Hermite interpolation
+            c /= _hermite_gain(orders * delta, u, wg)
+        c[:, 0] = c[:, 0].real
+        return c
+
+    def filtered_samples(self, phase_offset: float) -> np.ndarray:
+        """Filtered sensor channels (n_sensor, P) at the samples phase_offset + j dphi of
+        one revolution (P samples per revolution, an integer)."""
+        p = self.samples_per_rev
+        m = self.orders_max
+        if 2 * m >= p:
+            raise ParameterError('anti_alias_cutoff_hz', 'must be below the Nyquist '
+                                                         'frequency of sample_rate_hz')
+        x = np.zeros((len(self.sensor_rows), p // 2 + 1), dtype=complex)
+        x[:, :m + 1] = self.spectrum * np.exp(1j * np.arange(m + 1) * phase_offset) * p
+        return np.fft.irfft(x, n=p, axis=-1)
+
+    def _build_fine(self) -> None:
+        """Band-limited table of the filtered sensor channels for any phase: quintic
+        Hermite coefficients, one row (6, n_sensor) per cell, from the exact values and
+        first and second derivatives of the truncated series at L uniform phases (L >= 14
+        (M + 1), a power of two, at most 2^20; small enough to stay in cache).  Its error on
+        a line of order m is at most (2 pi m / L)^6 / 46080 of it: 1.6e-7 at the cutoff
+        order, 1e-8 at order 360 (the largest line) for 2137 rpm (L = 8192)."""
+        m = self.orders_max
+        n = 1 << max(10, int(math.ceil(math.log2(14 * (m + 1)))))
+        n = min(n, 1 << 20)
+        h = _TWO_PI / n
+        x = np.zeros((len(self.sensor_rows), n // 2 + 1), dtype=complex)
+        x[:, :m + 1] = self.spectrum * n
+        ik = 1j * np.arange(m + 1) * h
+        v = np.fft.irfft(x, n=n, axis=-1)
+        x[:, :m + 1] *= ik
+        d = np.fft.irfft(x, n=n, axis=-1)
+        x[:, :m + 1] *= ik
+        s2 = np.fft.irfft(x, n=n, axis=-1)
+        v1, d1, s1 = (np.roll(a, -1, axis=1) for a in (v, d, s2))
+        big_a = v1 - v - d - 0.5 * s2
+        big_b = d1 - d - s2
+        big_c = s1 - s2
+        coef = [v, d, 0.5 * s2, 10 * big_a - 4 * big_b + 0.5 * big_c,
+                -15 * big_a + 7 * big_b - big_c, 6 * big_a - 3 * big_b + 0.5 * big_c]
+        # one row of 6 x n_sensor coefficients per cell: a sample reads one contiguous row
+        self._fine = (n, np.ascontiguousarray(np.stack(coef).transpose(2, 0, 1)))
+
+    def filtered(self, phase: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Filtered sensor channels (n_sensor, n) at revolution phases in [0, 2 pi)."""
+        if self._fine is None:
+            self._build_fine()
+        n, tab = self._fine
+        x = phase * (n / _TWO_PI)
+        j = np.clip(x.astype(np.intp), 0, n - 1)
+        u = x - j
+        powers = np.empty((len(u), 1, 6))                        # 1, u, .., u^5
+        powers[:, 0, 0] = 1.0
+        powers[:, 0, 1] = u
+        for k in range(2, 6):
+            np.multiply(powers[:, 0, k - 1], u, out=powers[:, 0, k])
+        y = (powers @ tab.take(j, axis=0))[:, 0, :]              # (n, n_sensor)
+        if out is None:
+            return np.ascontiguousarray(y.T)
+        out[...] = y.T
+        return out
+
+    def output(self, phase: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """The channels as delivered (sensor channels filtered when the filter is on) of
+        the periodic orbit at revolution phases, into out (n_ch, n)."""
+        if not self.filtering:
+            return self.hermite(phase, out)
+        if not self.other_rows:
+            return self.filtered(phase, out)
+        out[self.other_rows] = self.hermite(phase, None, self._coef_other)
+        out[self.sensor_rows] = self.filtered(phase)
         return out
 
     def state_at(self, phase: float) -> np.ndarray:
@@ -595,6 +748,29 @@ class PeriodicModel:
             a = self.dyn.system_matrix(np.zeros(4), False, self.drive_torque)
             cache[key] = _expm_scaled(self.dyn, (a * dt)[None])[0]
         return cache[key]
+
+
+def _gauss_points(w_max: float) -> int:
+    """Gauss-Legendre points per interval that integrate cubic x exp(-i w u) on [0, 1] to
+    1e-15 for |w| <= w_max (remainder (n!)^4 / ((2n+1) ((2n)!)^3) max|f^(2n)|)."""
+    w = max(float(w_max), 1e-3)
+    for n in range(3, 200):
+        rem = math.exp(4 * math.lgamma(n + 1) - math.log(2 * n + 1) - 3 * math.lgamma(2 * n + 1))
+        deriv = sum(math.comb(2 * n, k) * math.factorial(k) * w ** (2 * n - k) for k in range(4))
+        if rem * deriv < 1e-15:
+            return n
+    return 200
+
+
+def _hermite_gain(w: np.ndarray, u: np.ndarray, wg: np.ndarray) -> np.ndarray:
+    """Fourier gain of cubic Hermite interpolation (exact values and derivatives at the
+    nodes) of exp(i w u) on a uniform grid: int_0^1 p(u) exp(-i w u) du."""
+    w = np.asarray(w, dtype=float)[:, None]
+    h00, h10 = 2 * u ** 3 - 3 * u ** 2 + 1, u ** 3 - 2 * u ** 2 + u
+    h01, h11 = 3 * u ** 2 - 2 * u ** 3, u ** 3 - u ** 2
+    e = np.exp(1j * w)
+    p = h00 + 1j * w * h10 + e * (h01 + 1j * w * h11)
+    return (p * np.exp(-1j * w * u) * wg).sum(axis=1)
 
 
 def _deriv(dyn: GearDynamics, terms, z, contact, t0: float) -> np.ndarray:
@@ -802,8 +978,11 @@ def build_model(values: Mapping[str, Any], state_channels: Sequence[str], sample
                 phase_offset: float | None, steps_per_period: float,
                 options: Mapping[str, Any] | None = None) -> PeriodicModel:
     """The model of one operating point (module level, so a worker process can run it)."""
+    from .validation import check_anti_alias
+    check_anti_alias({'sample_rate_hz': sample_rate, **dict(values)})
     dyn = GearDynamics(values, **dict(options or {}))
-    return PeriodicModel(dyn, state_channels, sample_rate, phase_offset, steps_per_period)
+    return PeriodicModel(dyn, state_channels, sample_rate, phase_offset, steps_per_period,
+                         float(dyn.values.get('anti_alias_cutoff_hz', 0.0)))
 
 
 @dataclass
@@ -916,6 +1095,8 @@ class Simulator:
                 raise ParameterError(name, f'cannot be changed at run time ({spec.why_fixed})')
         values = dict(base)
         values.update(checked)
+        from .validation import check_anti_alias
+        check_anti_alias(values)
         if all(values[k] == base[k] or k.startswith('noise_') for k in values):
             return Prepared(values, base, checked, self._model)
         offset = self._offset if (values['pinion_speed_rpm'] == base['pinion_speed_rpm']
@@ -998,6 +1179,7 @@ class Simulator:
         self._wg_s = self._w_s * model.dyn.ratio
         p = model.samples_per_rev
         self._table, self._aligned, self._offset = None, False, None
+        self._table_raw = None
         if p is not None:
             m = math.floor((theta + _SEARCH) / _TWO_PI)
             ph = theta - _TWO_PI * m
@@ -1010,9 +1192,15 @@ class Simulator:
             self._aligned = table is not None
             if table is None:
                 table = model.hermite(off + model.dphi_sample * np.arange(p))
-            self._table = table
-        elif model.coef is None:
-            model._build_hermite_tables()
+            self._table = self._table_raw = table
+            if model.filtering:         # the sensor rows: the filtered periodic orbit
+                self._table = table.copy()
+                self._table[model.sensor_rows] = model.filtered_samples(off)
+        else:
+            if model.coef is None:
+                model._build_hermite_tables()
+            if model.filtering and model._fine is None:
+                model._build_fine()
 
     def _theta(self, idx):
         return self._theta_a + self._w_s * (idx - self._n_a)
@@ -1082,6 +1270,7 @@ class Simulator:
         idx = np.arange(n0, n1)
         phase = self._phase(idx) if len(idx) else np.zeros(0)
         res = _linear_track(model, z0, phi0)
+        point = True                # data are point samples of the whole trajectory
         if res is None:
             track = _nonlinear_track(model, z0, phi0)
             data = track.evaluate(model, phase, self._state_ch)
@@ -1095,8 +1284,19 @@ class Simulator:
                 nodes = model.sample_node[jj] - i0
                 data = self._table[:, jj] + np.einsum('clp,pl->cp', model.rows_h[:, :, jj],
                                                       en[nodes])
+                point = False       # the filtered table plus the transient
             else:
                 data = track.evaluate(model, phase, self._state_ch)
+        if point and model.filtering and len(idx):
+            # the periodic part filtered, the deviation from it (transient, contact loss)
+            # as point samples: add filtered minus unfiltered periodic orbit
+            rows = model.sensor_rows
+            if self._table is not None:
+                jj = (self._j_a + idx - self._n_a) % model.samples_per_rev
+                data[rows] += self._table[rows][:, jj] - self._table_raw[rows][:, jj]
+            else:
+                data[rows] += (model.filtered(phase)
+                               - model.hermite(phase, None, model._coef_sensor))
         self._block = _Block(n0, n1, m, data, track, e_next)
 
     def _restart(self, z: np.ndarray) -> None:
@@ -1135,7 +1335,7 @@ class Simulator:
                 pos += p
             out[:, pos:pos + rest] = tab[:, :rest]
             return
-        self._model.hermite(self._phase(np.arange(k, k + cnt)), out[:, :cnt])
+        self._model.output(self._phase(np.arange(k, k + cnt)), out[:, :cnt])
 
     def _add_nominal(self, result, idx) -> None:
         dyn = self._model.dyn

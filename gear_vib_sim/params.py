@@ -22,6 +22,7 @@ import yaml
 
 __all__ = [
     'ParamSpec', 'ParameterError', 'SPECS', 'SIMULATOR_SPECS', 'ALL_SPECS', 'DEFAULT_CHANNELS',
+    'MONITOR_SPECS', 'MONITOR_ALARM_GROUPS',
     'defaults', 'resolve', 'parse_override',
     'parse_overrides', 'load_params_file', 'check_value',
 ]
@@ -161,6 +162,13 @@ _OUTPUT = [
        0.0, 1.0, group='output'),
     _s('noise_seed', 0, '1', 'Seed of the measurement noise generator.', 0, 2**31 - 1,
        group='output'),
+    _s('anti_alias_cutoff_hz', 20480.0, 'Hz',
+       'Cutoff of the anti-alias filter applied in continuous time, before sampling, to the '
+       'sensor outputs (channels ending in _disp, _vel, _accel): an ideal zero-phase '
+       'brick-wall low-pass (shaft orders up to the cutoff pass unchanged, all above are '
+       'removed), as a sigma-delta DAQ with its digital FIR does. Must be below '
+       'sample_rate_hz / 2; 0 turns the filter off (point samples, with aliases). Default: '
+       '0.4 x 51.2 kHz.', 0.0, 1.0e6, group='output'),
 ]
 
 SPECS: dict[str, ParamSpec] = {
@@ -201,7 +209,88 @@ _SIMULATOR = [
 
 SIMULATOR_SPECS: dict[str, ParamSpec] = {s.name: s for s in _SIMULATOR}
 
-ALL_SPECS: dict[str, ParamSpec] = {**SPECS, **SIMULATOR_SPECS}
+# -- the monitor node (gear_vib_sim.monitor_node; checks in gear_vib_sim.monitor) ---------
+# The monitor also declares pinion_teeth and gear_teeth from SPECS.  String and integer-list
+# values (channel, watched_gear, harmonics, alarms.*.mode) are checked by
+# gear_vib_sim.monitor.check_param, not by check_value.
+_MONITOR = [
+    _s('channel', 'pinion_y_accel', '-', 'Vibration channel to watch, as labelled on the '
+       'vibration topic (with or without its unit suffix, e.g. pinion_y_accel or '
+       'pinion_y_accel_mps2).', group='monitor'),
+    _s('watched_gear', 'pinion', '-', 'Wheel whose shaft the windows and the time-synchronous '
+       "average follow: 'pinion' (shaft channel pinion_angle_rad, pinion_teeth) or 'gear' "
+       '(gear_angle_rad, gear_teeth).', group='monitor'),
+    _s('window_revs', 10, '1', 'Length of the rolling windows in revolutions of the watched '
+       'shaft: raw-signal statistics and the time-synchronous average (TSA).', 1, 1000,
+       group='monitor'),
+    _s('update_revs', 5, '1', 'Revolutions between two indicator updates (the hop of the '
+       'rolling windows); at most window_revs.', 1, 1000, group='monitor'),
+    _s('points_per_rev', 2048, '1', 'Points per revolution of the TSA (at least twice the '
+       'highest shaft order of interest).', 64, 65536, group='monitor'),
+    _s('harmonics', [1, 2, 3, 4], '-', 'Mesh harmonics h whose sidebands h Z +/- k are '
+       'measured (integers >= 1, highest below points_per_rev / 2 / Z); the Sideband Energy '
+       'Ratio uses the first.', group='monitor'),
+    _s('n_sidebands', 6, '1', 'Sidebands k = 1..n on each side of every mesh harmonic '
+       '(shaft orders of the watched shaft; SER uses min(n, 6)).', 1, 50, group='monitor'),
+    _s('n_shaft_orders', 2, '1', 'Shaft orders 1..n counted as regular signal (removed from '
+       'the residual together with the mesh harmonics).', 0, 50, group='monitor'),
+    _s('baseline_revs', 100, '1', 'Revolutions of indicator updates, from the first full '
+       'window on, that form the healthy baseline (median and MAD of each indicator); '
+       'learned again on the ~/reset_baseline service.', 1, 1000000, group='monitor'),
+    _s('stale_after_s', 2.0, 's', 'Every check goes STALE when no usable vibration message '
+       'arrived for this long (wall clock).', 0.1, 3600.0, group='monitor'),
+    _s('diagnostics_period_s', 1.0, 's', 'Period of /diagnostics (also published at once on '
+       'every level change).', 0.05, 60.0, group='monitor'),
+    _s('bad_input_hold_s', 5.0, 's', 'The input status stays WARN this long (wall clock) '
+       'after a bad message.', 0.0, 3600.0, group='monitor'),
+    _s('min_speed_rpm', 30.0, 'rpm', 'No indicators below this speed of the watched shaft '
+       '(shaft stopped or crawling); the windows restart when it is exceeded again.',
+       0.0, 1.0e5, group='monitor'),
+    _s('hardware_id', '', '-', 'hardware_id of the diagnostic statuses (empty: '
+       '<namespace>/gear_pair).', group='monitor'),
+]
+
+MONITOR_ALARM_GROUPS: dict[str, tuple[str, str, float, float, str]] = {
+    # group: (unit: 'signal' = the channel's unit or '1', default mode, warn, error, what)
+    'rms': ('signal', 'factor', 1.25, 1.6, 'RMS of the raw signal over the window'),
+    'kurtosis': ('1', 'factor', 1.5, 2.0, 'kurtosis of the raw signal over the window'),
+    'crest_factor': ('1', 'factor', 1.15, 1.3, 'crest factor of the raw signal over the window'),
+    'residual_rms': ('signal', 'factor', 1.5, 2.0, 'RMS of the TSA residual'),
+    'residual_kurtosis': ('1', 'factor', 1.5, 2.0, 'kurtosis of the TSA residual'),
+    'residual_crest_factor': ('1', 'factor', 1.5, 2.0, 'crest factor of the TSA residual'),
+    'fm0': ('1', 'factor', 1.15, 1.3, 'FM0 of the TSA'),
+    'fm4': ('1', 'factor', 1.5, 2.0, 'FM4 (kurtosis of the TSA difference signal)'),
+    'na4': ('1', 'factor', 2.0, 4.0, 'NA4 of the TSA residual (run history)'),
+    'ser': ('1', 'factor', 1.5, 2.0, 'Sideband Energy Ratio of the first harmonic'),
+    'sidebands': ('signal', 'factor', 2.0, 4.0, 'sum of the 2 n sideband amplitudes of each '
+                  'mesh harmonic (one check per harmonic, sideband_h<h>)'),
+}
+"""Alarm groups of the monitor and their default thresholds (relative to the baseline)."""
+
+for _group, (_unit, _mode, _warn, _error, _what) in MONITOR_ALARM_GROUPS.items():
+    _key = f'alarms.{_group}.'
+    _unit_text = "the channel's unit" if _unit == 'signal' else 'dimensionless'
+    _MONITOR += [
+        _s(_key + 'mode', _mode, '-', f"Alarm on the {_what}: 'off', 'absolute' (warn and "
+           f"error are values of the indicator, {_unit_text}), 'factor' (multiples of the "
+           "baseline median) or 'sigma' (robust standard deviations above the baseline "
+           'median).', group='alarms'),
+        _s(_key + 'warn', _warn, '-', f'WARN limit of the {_what} (meaning set by mode); '
+           'raised when the value is >= the limit for hold_s.', 0.0, 1.0e12, group='alarms'),
+        _s(_key + 'error', _error, '-', f'ERROR limit of the {_what} (meaning set by mode), '
+           '>= warn.', 0.0, 1.0e12, group='alarms'),
+        _s(_key + 'deadband_fraction', 0.05, '1', f'Hysteresis of the {_what}: a level clears '
+           'when the value falls below limit * (1 - deadband_fraction).', 0.0, 0.99,
+           group='alarms'),
+        _s(_key + 'hold_s', 3.0, 's', f'Hold time of the {_what}: a level is raised only after '
+           'its limit was met at every update for this long (time of the vibration samples; '
+           'practice: 3-15 s).', 0.0, 3600.0, group='alarms'),
+    ]
+
+MONITOR_SPECS: dict[str, ParamSpec] = {s.name: s for s in _MONITOR}
+"""The monitor node's own parameters (besides pinion_teeth and gear_teeth)."""
+
+ALL_SPECS: dict[str, ParamSpec] = {**SPECS, **SIMULATOR_SPECS, **MONITOR_SPECS}
 """Every public parameter: the model's and the nodes' own."""
 
 

@@ -15,7 +15,7 @@ from .geometry import GearPair
 from .params import ParameterError
 from .stiffness import Crack
 
-__all__ = ['check_consistency', 'check_channels']
+__all__ = ['check_consistency', 'check_channels', 'check_anti_alias']
 
 
 def check_consistency(values: Mapping[str, Any], changed: set[str] | None = None) -> GearPair:
@@ -41,7 +41,20 @@ def check_consistency(values: Mapping[str, Any], changed: set[str] | None = None
                 names[0] if names else 'pinion_speed_rpm',
                 f'mesh harmonic {harmonics} at {harmonics * fm:.0f} Hz is not below the '
                 f'Nyquist frequency {nyquist:.0f} Hz of sample_rate_hz')
+    check_anti_alias(values)
     return pair
+
+
+def check_anti_alias(values: Mapping[str, Any]) -> None:
+    """Raise ParameterError('anti_alias_cutoff_hz', ...) unless the anti-alias cutoff is 0
+    (off) or below the Nyquist frequency sample_rate_hz / 2."""
+    cutoff = values.get('anti_alias_cutoff_hz', 0.0)
+    nyquist = values['sample_rate_hz'] / 2
+    if cutoff and cutoff >= nyquist:
+        raise ParameterError(
+            'anti_alias_cutoff_hz',
+            f'{cutoff:g} Hz is not below the Nyquist frequency {nyquist:g} Hz of '
+            f'sample_rate_hz; an anti-alias filter must cut below it (0 turns it off)')
 
 
 def check_channels(channels, known) -> list[str]:

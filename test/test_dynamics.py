@@ -1,9 +1,11 @@
 """Tests of the 6-DOF dynamics (Chen & Shao 2011, Eqs. 21-22) and the streaming simulator.
 
 The reference for accuracy is ``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-10) on the
-same equations (:func:`gear_vib_sim.dynamics.solve_reference`).  The crack-series checks
-use the "Method 2" residual: the cracked response minus the healthy response at the same
-operating point, sample by sample.
+same equations (:func:`gear_vib_sim.dynamics.solve_reference`).  It gives point values of
+the continuous signals, so those comparisons run with the anti-alias filter off
+(``anti_alias_cutoff_hz: 0.0``, :data:`RAW`); the filter is tested in test_anti_alias.py.
+The crack-series checks use the "Method 2" residual: the cracked response minus the
+healthy response at the same operating point, sample by sample.
 """
 import math
 
@@ -23,6 +25,7 @@ FS = 51200.0
 P = 1536                     # samples per pinion revolution at 2000 rpm and 51.2 kHz
 LARGEST = {'crack_length_m': 0.02, 'crack_depth_m': 1.2e-3, 'crack_depth_end_m': 1.2e-3,
            'crack_angle_deg': 60.0}
+RAW = {'anti_alias_cutoff_hz': 0.0}      # filter off: outputs are point samples
 
 
 def _rms(x):
@@ -184,7 +187,7 @@ def test_noise_is_seeded_and_only_on_outputs():
 # -- accuracy against solve_ivp (DOP853, rtol 1e-10) ----------------------------------------
 @pytest.mark.parametrize('values', [{}, LARGEST], ids=['healthy', 'largest-crack'])
 def test_accuracy_against_dop853(values):
-    sim = Simulator(values, ['pinion_y_accel'])
+    sim = Simulator(dict(values, **RAW), ['pinion_y_accel'])
     x0 = sim.state
     out = sim.step(3 * P)                                  # three pinion revolutions
     ref, _ = _ref_accel(sim, x0, 0.0, out['time_s'])
@@ -193,7 +196,7 @@ def test_accuracy_against_dop853(values):
 
 
 def test_accuracy_against_dop853_non_integer_samples_per_revolution():
-    sim = Simulator({'pinion_speed_rpm': 2137.0}, ['pinion_y_accel'])
+    sim = Simulator({'pinion_speed_rpm': 2137.0, **RAW}, ['pinion_y_accel'])
     assert sim.model.samples_per_rev is None
     x0 = sim.state
     out = sim.step(1438)
@@ -205,7 +208,7 @@ def test_accuracy_against_dop853_non_integer_samples_per_revolution():
 def test_contact_loss_fallback_against_dop853():
     """A load drop from 60 to 2 N m: the transient lifts the teeth apart; the revolution
     is integrated piecewise (contact / free flight) and must match solve_ivp."""
-    sim = Simulator(channels=['pinion_y_accel', 'mesh_force', 'mesh_stiffness'])
+    sim = Simulator(RAW, channels=['pinion_y_accel', 'mesh_force', 'mesh_stiffness'])
     sim.step(1000)
     sim.update({'load_torque_nm': 2.0})
     x0 = sim.state
@@ -221,7 +224,7 @@ def test_contact_loss_fallback_against_dop853():
 
 def test_resonance_contact_loss_against_dop853():
     """Mesh frequency on the 4.9 kHz mode (9800 rpm): contact loss in the steady state."""
-    sim = Simulator({'pinion_speed_rpm': 9800.0}, ['pinion_y_accel', 'mesh_force'])
+    sim = Simulator({'pinion_speed_rpm': 9800.0, **RAW}, ['pinion_y_accel', 'mesh_force'])
     assert sim.model.min_force < 0.0
     x0 = sim.state
     out = sim.step(626)                                    # two revolutions
@@ -234,13 +237,13 @@ def test_resonance_contact_loss_against_dop853():
 # -- physics checks at steady state ------------------------------------------------------
 def test_healthy_spectrum_peaks_at_mesh_harmonics():
     revs = 4
-    out = _run({}, [revs * P], ['pinion_y_accel', 'pinion_y_disp'])
+    out = _run(RAW, [revs * P], ['pinion_y_accel', 'pinion_y_disp'])
     for c in ('pinion_y_accel', 'pinion_y_disp'):
         amp = _orders(out[c], revs)
         orders = np.arange(len(amp))
-        # healthy: mesh harmonics only (orders 30 k), and their aliases: the samples are
-        # point values of a signal with content above Nyquist (stiffness jumps), and
-        # 1536 - 30 k is a multiple of gcd(30, 1536) = 6
+        # healthy: mesh harmonics only (orders 30 k), and their aliases: with the filter
+        # off the samples are point values of a signal with content above Nyquist
+        # (stiffness jumps), and 1536 - 30 k is a multiple of gcd(30, 1536) = 6
         others = amp[orders % 6 != 0]
         assert others.max() < 1e-6 * amp.max()
         top = np.argsort(amp[1:])[::-1][:5] + 1
@@ -294,7 +297,8 @@ def test_free_vibration_conserves_energy():
     contact loss and re-contact too (the teeth separate at zero load)."""
     from gear_vib_sim.geometry import GearPair
     values = {'load_torque_nm': 0.0, 'friction_coeff': 0.0, 'mesh_damping_ns_per_m': 0.0,
-              'pinion_bearing_damping_ns_per_m': 0.0, 'gear_bearing_damping_ns_per_m': 0.0}
+              'pinion_bearing_damping_ns_per_m': 0.0, 'gear_bearing_damping_ns_per_m': 0.0,
+              **RAW}                      # point values of the state, not filtered ones
     mesh = _ConstantMesh(GearPair.from_params(values), 3e8)
     names = [c for c in CHANNELS if c.endswith(('_disp', '_vel'))] + [
         'pinion_angle', 'gear_angle', 'pinion_speed', 'gear_speed', 'mesh_force']
