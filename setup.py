@@ -38,6 +38,7 @@ setup(
         'console_scripts': [
             'gear-vib = gear_vib_sim.cli:main',
             'simulator = gear_vib_sim.simulator_node:main',
+            'monitor = gear_vib_sim.monitor_node:main',
         ],
     },
 )

@@ -9,6 +9,8 @@ Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.pa
     gear-vib simulate [--params-file F] [-p name:=value ...] --duration S --out FILE.npz
     gear-vib indicators FILE.npz [--channel C] [--baseline HEALTHY.npz] [--json]
     gear-vib simulator [--ros-args ...]
+    gear-vib monitor [--ros-args ...]
+    gear-vib demo [--duration S] [--real-time-factor R]
 """
 from __future__ import annotations
 
@@ -212,6 +214,33 @@ def _cmd_node(module: str) -> Command:
     return run
 
 
+# -- demo -------------------------------------------------------------------------------
+def _add_demo_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--duration', type=float, default=75.0, metavar='S',
+                        help='wall-clock length of the run in seconds (default 75)')
+    parser.add_argument('--real-time-factor', type=float, default=2.0, metavar='R',
+                        help='simulated seconds per wall second (default 2)')
+    parser.add_argument('--noise', type=float, default=20.0, metavar='A',
+                        help='measurement noise of the accelerometer, m/s^2 (default 20)')
+    parser.add_argument('--crack-depth', type=float, default=1.5e-3, metavar='M',
+                        help='crack depth q0 in m; the crack grows along the width, then to '
+                             'this depth at the other face (default 1.5e-3)')
+    parser.add_argument('--namespace', default='/gear_vib_demo',
+                        help='ROS namespace of both nodes (default /gear_vib_demo)')
+    parser.add_argument('--interval', type=float, default=1.0, metavar='S',
+                        help='seconds between two lines of the live view (default 1)')
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    try:
+        from . import demo
+    except ImportError as exc:
+        print(f'gear-vib: the ROS 2 client library is missing ({exc}); install the ros '
+              "extra: pip install 'gear_vib_sim[ros]' (scripts/setup does)", file=sys.stderr)
+        return 1
+    return demo.run(args)
+
+
 # -- params -----------------------------------------------------------------------------
 def _cmd_params(args: argparse.Namespace) -> int:
     from .params import SPECS
@@ -283,13 +312,24 @@ def build_parser() -> argparse.ArgumentParser:
     si.add_argument('ros_args', nargs=argparse.REMAINDER)
     si.set_defaults(func=_cmd_node('simulator_node'))
 
+    mo = sub.add_parser('monitor', help='run the monitor ROS 2 node (needs the [ros] extra); '
+                                        'arguments after it go to ROS, e.g. --ros-args -p '
+                                        'channel:=pinion_y_accel', add_help=False)
+    mo.add_argument('ros_args', nargs=argparse.REMAINDER)
+    mo.set_defaults(func=_cmd_node('monitor_node'))
+
+    de = sub.add_parser('demo', help='live demo: simulator and monitor nodes, a crack growing '
+                                     'from healthy to through the width (needs the [ros] extra)')
+    _add_demo_args(de)
+    de.set_defaults(func=_cmd_demo)
+
     pa = sub.add_parser('params', help='list every parameter: default, unit, range')
     pa.add_argument('--markdown', action='store_true', help='as a Markdown table')
     pa.set_defaults(func=_cmd_params)
     return parser
 
 
-NODE_COMMANDS = {'simulator': 'simulator_node'}
+NODE_COMMANDS = {'simulator': 'simulator_node', 'monitor': 'monitor_node'}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -271,10 +271,10 @@ for _group, (_unit, _mode, _warn, _error, _what) in MONITOR_ALARM_GROUPS.items()
     _key = f'alarms.{_group}.'
     _unit_text = "the channel's unit" if _unit == 'signal' else 'dimensionless'
     _MONITOR += [
-        _s(_key + 'mode', _mode, '-', f"Alarm on the {_what}: 'off', 'absolute' (warn and "
+        _s(_key + 'mode', _mode, '-', f"Alarm on the {_what}: 'disabled', 'absolute' (warn and "
            f"error are values of the indicator, {_unit_text}), 'factor' (multiples of the "
            "baseline median) or 'sigma' (robust standard deviations above the baseline "
-           'median).', group='alarms'),
+           "median); a bare off (YAML's false) also disables.", group='alarms'),
         _s(_key + 'warn', _warn, '-', f'WARN limit of the {_what} (meaning set by mode); '
            'raised when the value is >= the limit for hold_s.', 0.0, 1.0e12, group='alarms'),
         _s(_key + 'error', _error, '-', f'ERROR limit of the {_what} (meaning set by mode), '

@@ -114,7 +114,6 @@ class SimulatorNode(Node):
 
         self._ros_t0 = self.get_clock().now().nanoseconds * 1e-9
         self._produced = 0
-        self._pacer = Pacer(self._sim.sample_rate, run['real_time_factor'], time.monotonic())
         self.messages_published = 0
         self.add_pre_set_parameters_callback(coerce_integers)
         self.add_on_set_parameters_callback(self._on_set)
@@ -123,6 +122,8 @@ class SimulatorNode(Node):
         self._fault_timer = self.create_timer(run['fault_state_period_s'],
                                               self._publish_fault_state)
         self._ready = True
+        # the clock starts now, not when the model build began: no burst of late messages
+        self._pacer = Pacer(self._sim.sample_rate, run['real_time_factor'], time.monotonic())
         self._publish_fault_state()
         self.get_logger().info(
             f'publishing {len(self._channels) + len(ALWAYS)} channels at '
@@ -193,6 +194,8 @@ class SimulatorNode(Node):
         if {'crack_growth_rate_mps', 'crack_depth_growth_rate_mps'} & set(run):
             self._growth = CrackGrowth(self._values['crack_growth_rate_mps'],
                                        self._values['crack_depth_growth_rate_mps'])
+            # grow from now on (no catch-up of the time the growth was off)
+            self._next_growth = self._sim.time_s + self._values['crack_growth_step_s']
         if model:  # prepared from the next tick on: changes set one by one coalesce
             with self._lock:
                 self._pending.update(model)

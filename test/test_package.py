@@ -5,7 +5,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / 'gear_vib_sim'
-ROS_MODULES = {'rclpy', 'std_msgs', 'sensor_msgs', 'diagnostic_msgs', 'rcl_interfaces',
+ROS_MODULES = {'rclpy', 'std_msgs', 'std_srvs', 'sensor_msgs', 'diagnostic_msgs', 'rcl_interfaces',
                'geometry_msgs', 'builtin_interfaces', 'launch', 'launch_ros'}
 ROS_FILES = {'ros_params.py'}
 

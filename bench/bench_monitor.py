@@ -1,0 +1,270 @@
+"""Benchmark of the monitor node: CPU per second of a 51.2 kHz stream, and alarm latency.
+
+Starts the monitor node in its own process (``python -m gear_vib_sim.monitor_node``, as a
+user runs it; BLAS pinned to one thread by the node itself) and feeds it, over real DDS,
+a vibration stream published by this script exactly as the simulator publishes it: 1024
+samples of all ten default channels every 20 ms, paced to the wall clock, ``time_s`` in ROS
+time.  The signal is the simulator's model (``gear_vib_sim.dynamics.Simulator``, 2000 rpm,
+measurement noise 20 m/s^2), computed in lockstep for a healthy and a cracked pinion
+(through the width, q0 = q2 = 1.5 mm) so that the stream can switch from one to the other
+at any sample.
+
+1. **CPU**: after the windows filled and the baseline was learned, the monitor process's
+   CPU time (user + system, all threads, from /proc) over ``--seconds`` of stream, divided
+   by the stream time: the fraction of one core it needs.  The number of indicator frames
+   it published meanwhile is checked, so a monitor that stopped keeping up cannot pass.
+   Limit: 5 %.
+2. **Latency**: ``--trials`` times, the stream switches to the cracked gear at a random
+   sample; the latency is the time at which this script receives the first alarm
+   transition (WARN or ERROR, ``alarm`` topic) minus the ROS time of that first cracked
+   sample.  Hold times are set to 0 for this part (a hold time is a deliberate delay that
+   adds to it one to one).  Limit: one window (10 revolutions, 0.3 s) plus one publish
+   period (20 ms).  Then the stream returns to healthy and waits until every check is OK.
+
+Plain script: ``python bench/bench_monitor.py [--seconds 30] [--trials 8]``; extra
+``-p name:=value`` arguments go to the monitor.  Exit code 1 if a limit is exceeded.
+"""
+from __future__ import annotations
+
+import argparse
+import array
+import os
+from pathlib import Path
+import random
+import statistics
+import subprocess
+import sys
+import time
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+os.environ.setdefault('ROS_DOMAIN_ID', str(random.Random().randint(102, 200) % 101 + 1))
+for _var in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS'):
+    os.environ.setdefault(_var, '1')
+
+from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy  # noqa: E402
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
+
+from gear_vib_sim import channel_layout as layout  # noqa: E402
+from gear_vib_sim.dynamics import CHANNEL_UNITS, Simulator  # noqa: E402
+from gear_vib_sim.params import DEFAULT_CHANNELS, MONITOR_ALARM_GROUPS  # noqa: E402
+
+FS = 51200.0
+BLOCK = 1024
+PERIOD = BLOCK / FS
+NS = '/bench_monitor'
+WINDOW_REVS = 10
+SHAFT_HZ = 2000.0 / 60.0
+CPU_LIMIT = 0.05
+LATENCY_LIMIT = WINDOW_REVS / SHAFT_HZ + PERIOD
+RELIABLE = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def thread_cpu(pid: int) -> dict[str, float]:
+    """CPU seconds per thread name of a process."""
+    out: dict[str, float] = {}
+    for tid in os.listdir(f'/proc/{pid}/task'):
+        try:
+            with open(f'/proc/{pid}/task/{tid}/stat', encoding='ascii') as f:
+                text = f.read()
+        except OSError:
+            continue
+        name = text[text.find('(') + 1:text.rfind(')')]
+        fields = text.rsplit(')', 1)[1].split()
+        out[name] = out.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / os.sysconf(
+            'SC_CLK_TCK')
+    return out
+
+
+def proc_cpu(pid: int) -> float:
+    """CPU seconds (user + system, all threads) of a process."""
+    with open(f'/proc/{pid}/stat', encoding='ascii') as f:
+        fields = f.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+class Stream:
+    """Healthy and cracked simulations in lockstep, published as vibration messages."""
+
+    def __init__(self, node, noise: float):
+        names = ['pinion_angle', *DEFAULT_CHANNELS]
+        base = {'noise_accel_mps2': noise, 'noise_disp_m': 1e-9}
+        self.healthy = Simulator(base, channels=names)
+        self.cracked = Simulator({**base, 'crack_depth_m': 1.5e-3, 'crack_length_m': 0.02,
+                                  'crack_depth_end_m': 1.5e-3}, channels=names)
+        self.names = ['time_s', *names]
+        self.pub = node.create_publisher(Float64MultiArray, f'{NS}/vibration',
+                                         qos_profile_sensor_data)
+        self.node = node
+        self.t0 = node.get_clock().now().nanoseconds * 1e-9
+        self.wall0 = time.monotonic()
+        self.n = 0
+        self.fault_from: int | None = None     # sample index where the crack starts
+
+    def restart_clock(self) -> None:
+        """Sample n is at ROS time t0 + n / fs, published once it is in the past."""
+        self.t0 = self.node.get_clock().now().nanoseconds * 1e-9 - self.n / FS
+        self.wall0 = time.monotonic() - self.n / FS
+
+    def due(self) -> bool:
+        return (time.monotonic() - self.wall0) * FS >= self.n + BLOCK
+
+    def publish(self) -> None:
+        h = self.healthy.step(BLOCK)
+        c = self.cracked.step(BLOCK)
+        labels, rows = layout.encode(h, CHANNEL_UNITS, self.names)
+        if self.fault_from is not None and self.fault_from < self.n + BLOCK:
+            _, rc = layout.encode(c, CHANNEL_UNITS, self.names)
+            k = max(self.fault_from - self.n, 0)
+            rows[k:] = rc[k:]
+        rows[:, 0] += self.t0
+        msg = Float64MultiArray()
+        n, m = rows.shape
+        msg.layout.dim = [MultiArrayDimension(label='samples', size=n, stride=n * m),
+                          MultiArrayDimension(label=','.join(labels), size=m, stride=m)]
+        msg.data = array.array('d', rows.tobytes())
+        self.pub.publish(msg)
+        self.n += BLOCK
+
+    def time_of(self, index: int) -> float:
+        return self.t0 + index / FS
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--seconds', type=float, default=30.0, help='CPU measurement (s)')
+    parser.add_argument('--trials', type=int, default=8, help='latency trials')
+    parser.add_argument('--noise', type=float, default=20.0, help='noise_accel_mps2')
+    parser.add_argument('-p', dest='params', action='append', default=[],
+                        help='monitor parameter name:=value')
+    args = parser.parse_args()
+
+    holds = [f'alarms.{g}.hold_s:=0.0' for g in MONITOR_ALARM_GROUPS]
+    ros_args = ['--ros-args', '-r', f'__ns:={NS}']
+    for p in holds + args.params:
+        ros_args += ['-p', p]
+    mon = subprocess.Popen([sys.executable, '-m', 'gear_vib_sim.monitor_node', *ros_args],
+                           cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                           text=True)
+    rclpy.init()
+    node = rclpy.create_node('bench_monitor')
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    frames: list[float] = []
+    alarms: list[tuple[float, DiagnosticStatus]] = []
+    node.create_subscription(Float64MultiArray, f'{NS}/indicators/all',
+                             lambda m: frames.append(time.monotonic()), RELIABLE)
+    node.create_subscription(
+        DiagnosticStatus, f'{NS}/alarm',
+        lambda m: alarms.append((node.get_clock().now().nanoseconds * 1e-9, m)), RELIABLE)
+    stream = Stream(node, args.noise)
+
+    def run_for(seconds: float, until=None) -> bool:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            while stream.due():
+                stream.publish()
+            if until is not None and until():
+                return True
+            wait = stream.wall0 + (stream.n + BLOCK) / FS - time.monotonic()
+            ex.spin_once(timeout_sec=max(0.0, min(wait, 0.005)))
+        return until is not None and until()
+
+    code = 0
+    try:
+        start = time.monotonic()
+        while stream.pub.get_subscription_count() < 1:
+            ex.spin_once(timeout_sec=0.05)
+            if time.monotonic() - start > 30:
+                raise RuntimeError('the monitor did not subscribe within 30 s')
+        stream.restart_clock()
+        # windows full, baseline learned (100 revolutions by default), then 2 s more
+        if not run_for(60.0, lambda: len(frames) >= (WINDOW_REVS + 100) / 5 + 10):
+            raise RuntimeError('the monitor published no indicators')
+        run_for(2.0)
+        n0, cpu0, s0, th0 = len(frames), proc_cpu(mon.pid), stream.n, thread_cpu(mon.pid)
+        run_for(args.seconds)
+        cpu1, s1, n1, th1 = proc_cpu(mon.pid), stream.n, len(frames), thread_cpu(mon.pid)
+        stream_s = (s1 - s0) / FS
+        revs = stream_s * SHAFT_HZ
+        cpu = (cpu1 - cpu0) / stream_s
+        got = n1 - n0
+        print(f'stream: {stream_s:.1f} s at {FS:g} Hz ({revs:.0f} revolutions, 10 channels, '
+              f'{BLOCK} samples per message)')
+        print(f'monitor CPU: {cpu1 - cpu0:.2f} s for {stream_s:.1f} s of stream = '
+              f'{100 * cpu:.2f} % of one core (limit {100 * CPU_LIMIT:g} %)')
+        busy = sorted(((v - th0.get(k, 0.0), k) for k, v in th1.items()), reverse=True)
+        print('  by thread: ' + ', '.join(f'{k} {100 * v / stream_s:.2f} %'
+                                          for v, k in busy if v > 0))
+        print(f'indicator frames published meanwhile: {got} (about {revs / 5:.0f} expected '
+              'at update_revs 5)')
+        if cpu >= CPU_LIMIT or got < 0.9 * revs / 5:
+            code = 1
+
+        rng = random.Random(1)
+        lat: list[float] = []
+        first_check: dict[str, int] = {}
+        for trial in range(args.trials):
+            run_for(rng.uniform(0.5, 1.0))
+            start = stream.n + BLOCK + rng.randrange(BLOCK)
+            stream.fault_from = start
+            t_f = stream.time_of(start)
+            k0 = len(alarms)
+
+            def raised():
+                return any(m.level in (DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
+                           and t >= t_f for t, m in alarms[k0:])
+            if not run_for(5.0, raised):
+                print(f'trial {trial}: no alarm within 5 s')
+                code = 1
+                continue
+            t, m = next((t, m) for t, m in alarms[k0:]
+                        if m.level in (DiagnosticStatus.WARN, DiagnosticStatus.ERROR))
+            lat.append(t - t_f)
+            name = m.name.split(': ', 1)[1]
+            first_check[name] = first_check.get(name, 0) + 1
+            run_for(1.0)
+            stream.fault_from = None
+            k1 = len(alarms)
+
+            def cleared():
+                levels = {}
+                for _, a in alarms[k0:]:
+                    levels[a.name] = a.level
+                return len(alarms) > k1 and all(v == DiagnosticStatus.OK
+                                                for v in levels.values())
+            run_for(10.0, cleared)
+        if lat:
+            print(f'alarm latency over {len(lat)} trials (sample time of the first cracked '
+                  f'sample -> alarm received): median {1e3 * statistics.median(lat):.0f} ms, '
+                  f'max {1e3 * max(lat):.0f} ms (limit {1e3 * LATENCY_LIMIT:.0f} ms = one '
+                  'window + one publish period)')
+            print('first check to raise: ' + ', '.join(f'{k} ({v}x)'
+                                                       for k, v in first_check.items()))
+            if max(lat) >= LATENCY_LIMIT:
+                code = 1
+    finally:
+        mon.send_signal(2)
+        try:
+            _, err = mon.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            mon.kill()
+            _, err = mon.communicate()
+        if mon.returncode not in (0, None):
+            print(f'monitor exited with {mon.returncode}: {err[-2000:]}')
+            code = 1
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    print('PASS' if code == 0 else 'FAIL')
+    return code
+
+
+if __name__ == '__main__':
+    np.seterr(all='ignore')
+    sys.exit(main())

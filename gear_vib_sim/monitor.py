@@ -1,0 +1,871 @@
+"""The monitor's pure core: input checks, rolling windows, indicators -> alarms.
+
+:class:`Monitor` is everything the monitor node does except moving messages: it takes the
+fields of a ``vibration`` message (contract: :mod:`gear_vib_sim.channel_layout`) and the
+wall-clock time of its arrival, and gives back indicator frames, alarm transitions and, on
+request, the content of the diagnostic statuses.  No ROS import: the node
+(:mod:`gear_vib_sim.monitor_node`) only converts to and from messages.
+
+Pieces (definitions of the indicators: ``../shared/guides/monitoring.md``):
+
+* :class:`InputChecker`: every way a stream can go wrong (wrong layout, a missing channel,
+  NaN or Inf samples, a gap in the time channel, an out-of-order or duplicated message, a
+  changed sample rate, a shaft angle that does not increase) is detected, counted and
+  either dropped or turned into the start of a new segment; the windows then refill.
+* :class:`WindowEngine`: rolling windows of ``window_revs`` revolutions of the watched
+  shaft, updated every ``update_revs`` revolutions.  The revolutions come from the shaft
+  angle channel, so the windows follow the speed.  Per update (a :class:`Frame`):
+
+  - ``rms``, ``kurtosis``, ``crest_factor`` of the raw samples of the window (RMS about
+    the mean, kurtosis m4 / m2^2, crest factor max|x| / RMS);
+  - the time-synchronous average (TSA) of the window's revolutions and its classical
+    residual (TSA minus shaft orders 1..``n_shaft_orders`` and all mesh harmonics;
+    :func:`gear_vib_sim.indicators.decompose_tsa`): ``residual_rms``,
+    ``residual_kurtosis``, ``residual_crest_factor``;
+  - ``fm0`` (TSA), ``fm4`` (difference signal = residual minus first-order sidebands),
+    ``na4`` (residual, normalised by the mean residual variance of every update since the
+    run or the baseline started: the run history);
+  - sideband amplitudes ``A(h Z +/- k)``, k = 1..``n_sidebands``, for each mesh harmonic
+    h in ``harmonics``, exact from the TSA's order spectrum; ``sideband_h<h>`` is the sum
+    of the 2 n amplitudes of harmonic h, ``ser`` the Sideband Energy Ratio of the first
+    harmonic (sum of its min(n, 6) sidebands a side / its mesh amplitude).
+
+* alarms: one :class:`gear_vib_sim.alarms.IndicatorAlarm` per indicator whose group is
+  not 'disabled'; limits absolute or relative to a baseline learned over ``baseline_revs``
+  revolutions of updates; hysteresis and hold time as in :mod:`gear_vib_sim.alarms`.
+  Alarm times are the times of the vibration samples (the end of each window), so hold
+  times mean the same in a faster-than-real-time replay.  STALE is decided on the wall
+  clock: no usable message for ``stale_after_s``.
+
+Pure module: numpy and the package's pure modules only.
+"""
+from __future__ import annotations
+
+from collections import deque
+import dataclasses
+from dataclasses import dataclass
+import math
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from . import channel_layout as layout
+from .alarms import AlarmBank, IndicatorAlarm, Level, SpecError, ThresholdSpec, Transition
+from .indicators import (crest_factor, decompose_tsa, fm0, fm4, kurtosis, Moments,
+                         NA4History, rms, RollingTSA, sideband_amplitudes,
+                         sideband_energy_ratio)
+from .params import ALL_SPECS, check_value, MONITOR_ALARM_GROUPS, MONITOR_SPECS, ParameterError
+
+__all__ = [
+    'MONITOR_PARAMS', 'ALARM_MODES', 'BAD_INPUT', 'INDICATOR_INFO', 'check_param',
+    'monitor_defaults', 'MonitorConfig', 'indicator_names', 'alarm_group', 'indicator_unit',
+    'Frame', 'WindowEngine', 'Verdict', 'InputChecker', 'CheckStatus', 'Update', 'Monitor',
+]
+
+MONITOR_PARAMS: tuple[str, ...] = ('pinion_teeth', 'gear_teeth', *MONITOR_SPECS)
+"""Every parameter the monitor node declares."""
+
+ALARM_MODES = ('disabled', 'absolute', 'factor', 'sigma')
+_CHOICES: dict[str, tuple[str, ...]] = {
+    'watched_gear': ('pinion', 'gear'),
+    **{f'alarms.{g}.mode': ALARM_MODES for g in MONITOR_ALARM_GROUPS},
+}
+_ALARM_FIELDS = ('mode', 'warn', 'error', 'deadband_fraction', 'hold_s')
+
+BAD_INPUT: dict[str, str] = {
+    'layout': 'wrong layout',
+    'missing_channel': 'missing channel',
+    'non_finite': 'NaN or Inf samples',
+    'gap': 'gap in the time channel',
+    'out_of_order': 'out-of-order message',
+    'duplicate': 'duplicated message',
+    'sample_rate': 'changed sample rate',
+    'angle': 'shaft angle not increasing',
+}
+"""Kinds of bad input, counted separately (key: counter name, value: what the user sees)."""
+
+INDICATOR_INFO: dict[str, tuple[str, str]] = {
+    'rms': ('signal', 'RMS of the raw signal over the window (about its mean)'),
+    'kurtosis': ('1', 'kurtosis m4 / m2^2 of the raw signal over the window'),
+    'crest_factor': ('1', 'crest factor max|x| / RMS of the raw signal over the window'),
+    'residual_rms': ('signal', 'RMS of the TSA residual'),
+    'residual_kurtosis': ('1', 'kurtosis of the TSA residual'),
+    'residual_crest_factor': ('1', 'crest factor of the TSA residual'),
+    'fm0': ('1', 'FM0: peak-to-peak of the TSA / sum of the mesh-harmonic amplitudes'),
+    'fm4': ('1', 'FM4: kurtosis of the TSA difference signal'),
+    'na4': ('1', 'NA4: m4 of the residual / (mean residual variance of the run)^2'),
+    'ser': ('1', 'Sideband Energy Ratio of the first harmonic'),
+}
+"""Indicators besides the per-harmonic ``sideband_h<h>``: (unit, description); unit
+'signal' is the watched channel's unit."""
+
+_RATE_TOLERANCE = 0.005     # relative change of the block sample rate that counts as changed
+_GAP_PERIODS = 1.5          # a step of more than this many sample periods is a gap
+_RESYNC_BLOCKS = 3          # continuous blocks behind the stream that mean it restarted
+_MAX_BUFFER = 1 << 22       # raw samples kept at most (a crawling shaft)
+
+
+# -- parameters ---------------------------------------------------------------------------
+def check_param(name: str, value: Any) -> Any:
+    """Check one monitor parameter (type, range, choices) and return it in its type.
+
+    Handles the kinds :func:`gear_vib_sim.params.check_value` does not (strings with their
+    choices, the integer list ``harmonics``); raises ParameterError naming ``name``.
+    """
+    if name not in MONITOR_PARAMS:
+        raise ParameterError(name, 'not a parameter of the monitor')
+    spec = ALL_SPECS[name]
+    if spec.kind is str:
+        if value is False and name.endswith('.mode'):
+            return 'disabled'      # YAML reads a bare off / no / false as false
+        if not isinstance(value, str):
+            raise ParameterError(name, f'must be a string, got {value!r}')
+        choices = _CHOICES.get(name)
+        if choices is not None and value not in choices:
+            raise ParameterError(name, f'must be one of {", ".join(choices)}, got {value!r}')
+        if name == 'channel' and not value.strip():
+            raise ParameterError(name, 'must name a channel')
+        return value
+    if name == 'harmonics':
+        if (not isinstance(value, (list, tuple)) or not value
+                or not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+                           for v in value)):
+            raise ParameterError(name, f'must be a non-empty list of integers, got {value!r}')
+        out = [int(v) for v in value]
+        if min(out) < 1:
+            raise ParameterError(name, f'harmonics must be >= 1, got {out}')
+        if len(set(out)) != len(out):
+            raise ParameterError(name, f'a harmonic is listed twice: {out}')
+        return out
+    return check_value(name, value)
+
+
+def monitor_defaults() -> dict[str, Any]:
+    """Default value of every monitor parameter (a fresh dict)."""
+    out = {}
+    for n in MONITOR_PARAMS:
+        d = ALL_SPECS[n].default
+        out[n] = list(d) if isinstance(d, list) else d
+    return out
+
+
+def _default_alarms() -> dict[str, dict[str, Any]]:
+    return {g: {f: ALL_SPECS[f'alarms.{g}.{f}'].default for f in _ALARM_FIELDS}
+            for g in MONITOR_ALARM_GROUPS}
+
+
+def indicator_names(harmonics: Sequence[int]) -> list[str]:
+    """The indicators of a configuration, in publishing order."""
+    return [*INDICATOR_INFO, *(f'sideband_h{h}' for h in harmonics)]
+
+
+def alarm_group(indicator: str) -> str:
+    """The parameter group (``alarms.<group>.*``) of an indicator."""
+    return 'sidebands' if indicator.startswith('sideband_h') else indicator
+
+
+def indicator_unit(indicator: str, channel_unit: str) -> str:
+    """Unit of an indicator given the watched channel's unit ('' if unknown)."""
+    kind = MONITOR_ALARM_GROUPS[alarm_group(indicator)][0]
+    return channel_unit if kind == 'signal' else '1'
+
+
+@dataclass(frozen=True)
+class MonitorConfig:
+    """A validated set of monitor parameters (build it with :meth:`from_params`)."""
+
+    channel: str = 'pinion_y_accel'
+    watched_gear: str = 'pinion'
+    pinion_teeth: int = 30
+    gear_teeth: int = 25
+    window_revs: int = 10
+    update_revs: int = 5
+    points_per_rev: int = 2048
+    harmonics: tuple[int, ...] = (1, 2, 3, 4)
+    n_sidebands: int = 6
+    n_shaft_orders: int = 2
+    baseline_revs: int = 100
+    stale_after_s: float = 2.0
+    diagnostics_period_s: float = 1.0
+    bad_input_hold_s: float = 5.0
+    min_speed_rpm: float = 30.0
+    hardware_id: str = ''
+    alarms: Mapping[str, Mapping[str, Any]] = dataclasses.field(
+        default_factory=lambda: _default_alarms())
+
+    @classmethod
+    def from_params(cls, values: Mapping[str, Any] | None = None,
+                    changed: set[str] | None = None) -> MonitorConfig:
+        """Defaults, then ``values``; each checked, then their consistency.
+
+        Raises ParameterError naming a parameter (when the rule involves several, the one
+        in ``changed`` if any, so a rejected update names what the user just set).
+        """
+        v = monitor_defaults()
+        for name, value in (values or {}).items():
+            if name in MONITOR_PARAMS:
+                v[name] = check_param(name, value)
+        alarms = {g: {f: v[f'alarms.{g}.{f}'] for f in _ALARM_FIELDS}
+                  for g in MONITOR_ALARM_GROUPS}
+        cfg = cls(channel=v['channel'], watched_gear=v['watched_gear'],
+                  pinion_teeth=v['pinion_teeth'], gear_teeth=v['gear_teeth'],
+                  window_revs=v['window_revs'], update_revs=v['update_revs'],
+                  points_per_rev=v['points_per_rev'], harmonics=tuple(v['harmonics']),
+                  n_sidebands=v['n_sidebands'], n_shaft_orders=v['n_shaft_orders'],
+                  baseline_revs=v['baseline_revs'], stale_after_s=v['stale_after_s'],
+                  diagnostics_period_s=v['diagnostics_period_s'],
+                  bad_input_hold_s=v['bad_input_hold_s'], min_speed_rpm=v['min_speed_rpm'],
+                  hardware_id=v['hardware_id'], alarms=alarms)
+        cfg._check(changed or set())
+        return cfg
+
+    def _check(self, changed: set[str]) -> None:
+        def pick(*names: str) -> str:
+            return next((n for n in names if n in changed), names[0])
+
+        teeth_name = f'{self.watched_gear}_teeth'
+        z = self.teeth
+        if self.update_revs > self.window_revs:
+            raise ParameterError(pick('update_revs', 'window_revs'),
+                                 f'update_revs ({self.update_revs}) must not exceed '
+                                 f'window_revs ({self.window_revs})')
+        if 2 * self.n_sidebands >= z:
+            raise ParameterError(pick('n_sidebands', teeth_name),
+                                 f'{self.n_sidebands} sidebands a side overlap those of the '
+                                 f'next mesh harmonic ({teeth_name} = {z}); at most '
+                                 f'{(z - 1) // 2}')
+        if self.n_shaft_orders >= z - self.n_sidebands:
+            raise ParameterError(pick('n_shaft_orders', 'n_sidebands', teeth_name),
+                                 f'shaft orders 1..{self.n_shaft_orders} reach the sidebands '
+                                 f'of the mesh order {z}')
+        top = max(self.harmonics) * z + self.n_sidebands
+        if top >= self.points_per_rev // 2:
+            raise ParameterError(pick('harmonics', 'points_per_rev', 'n_sidebands', teeth_name),
+                                 f'shaft order {top} (harmonic {max(self.harmonics)} + '
+                                 f'{self.n_sidebands} sidebands) is not below the TSA '
+                                 f'Nyquist order points_per_rev / 2 = {self.points_per_rev // 2}')
+        for name in indicator_names(self.harmonics):
+            try:
+                self.threshold_spec(name)
+            except SpecError as err:
+                g = alarm_group(name)
+                field = {'deadband': 'deadband_fraction'}.get(err.field, err.field)
+                if field not in _ALARM_FIELDS:
+                    field = 'warn'
+                param = f'alarms.{g}.{field}'
+                if field in ('warn', 'error'):
+                    param = pick(param, f'alarms.{g}.warn', f'alarms.{g}.error',
+                                 f'alarms.{g}.mode')
+                raise ParameterError(param, err.reason) from None
+
+    @property
+    def teeth(self) -> int:
+        """Teeth of the wheel on the watched shaft (its mesh order)."""
+        return self.pinion_teeth if self.watched_gear == 'pinion' else self.gear_teeth
+
+    @property
+    def other_teeth(self) -> int:
+        return self.gear_teeth if self.watched_gear == 'pinion' else self.pinion_teeth
+
+    @property
+    def shaft_channel(self) -> str:
+        """Name of the shaft angle channel (``pinion_angle`` or ``gear_angle``)."""
+        return f'{self.watched_gear}_angle'
+
+    @property
+    def baseline_windows(self) -> int:
+        """Indicator updates that form the baseline."""
+        return max(1, math.ceil(self.baseline_revs / self.update_revs))
+
+    def structure(self) -> tuple:
+        """What the windows, indicator set and baselines depend on (a change rebuilds)."""
+        return (self.channel, self.watched_gear, self.teeth, self.window_revs,
+                self.update_revs, self.points_per_rev, self.harmonics, self.n_sidebands,
+                self.n_shaft_orders)
+
+    def threshold_spec(self, indicator: str) -> ThresholdSpec | None:
+        """The alarm spec of an indicator, None when its group is 'disabled'."""
+        a = self.alarms[alarm_group(indicator)]
+        if a['mode'] == 'disabled':
+            return None
+        return ThresholdSpec(
+            name=indicator, warn=float(a['warn']), error=float(a['error']),
+            mode='absolute' if a['mode'] == 'absolute' else 'relative',
+            basis='sigma' if a['mode'] == 'sigma' else 'factor', direction='above',
+            deadband=float(a['deadband_fraction']), deadband_mode='fraction',
+            hold_s=float(a['hold_s']), stale_after_s=float(self.stale_after_s),
+            baseline_windows=self.baseline_windows)
+
+
+# -- windows and indicators ---------------------------------------------------------------
+@dataclass(frozen=True)
+class Frame:
+    """One indicator update: the window of revolutions ending at sample time ``t_s``.
+
+    ``values``: every indicator (:func:`indicator_names`), ``nan`` where undefined (a zero
+    variance); ``sidebands``: amplitudes ``A(h Z + k)``, row per harmonic, column ``k + n``
+    for k = -n..n (centre: the mesh harmonic); ``speed_rpm``: mean speed of the watched
+    shaft over the window; ``revs``: revolutions processed since the windows started.
+    """
+
+    t_s: float
+    t_start_s: float
+    values: dict[str, float]
+    sidebands: np.ndarray
+    speed_rpm: float
+    revs: int
+    end_rev: int
+
+
+class WindowEngine:
+    """Rolling windows in revolutions of the watched shaft and the indicators on them."""
+
+    def __init__(self, config: MonitorConfig):
+        self.config = config
+        c = config
+        self._names = indicator_names(c.harmonics)
+        self._tsa = RollingTSA(c.points_per_rev, c.window_revs)
+        self._na4 = NA4History()
+        self.total_revs = 0
+        self.reset_windows()
+
+    def reset_windows(self) -> None:
+        """Forget the samples and revolutions (after a discontinuity); keeps NA4's history."""
+        self._tsa.reset()
+        self._blocks: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []   # raw (t, a, x)
+        self._n_raw = 0
+        self._pending: list[tuple[np.ndarray, np.ndarray]] = []
+        self._since = 0
+
+    def reset_history(self) -> None:
+        """Start NA4's run history again (new baseline)."""
+        self._na4.reset()
+
+    @property
+    def revs_in_window(self) -> int:
+        return self._tsa.n_stored
+
+    def push(self, t: np.ndarray, a: np.ndarray, x: np.ndarray) -> Frame | None:
+        """Add a checked block (times, increasing shaft angles, samples): a frame when an
+        update is due."""
+        self._blocks.append((t, a, x))       # joined only when a frame needs them
+        self._n_raw += t.size
+        self._pending.append((x, a))
+        if not self._due(a):
+            self._trim()
+            return None
+        if len(self._pending) == 1:
+            px, pa = self._pending[0]
+        else:
+            px = np.concatenate([p[0] for p in self._pending])
+            pa = np.concatenate([p[1] for p in self._pending])
+        self._pending = []
+        new = self._tsa.push(px, pa)
+        frame = None
+        if new:
+            self._since += new
+            self.total_revs += new
+            if self._tsa.full and self._since >= self.config.update_revs:
+                frame = self._frame()
+                self._since = 0
+        self._trim()
+        return frame
+
+    def _due(self, a: np.ndarray) -> bool:
+        """Whether the TSA should take the pending samples now: always while the window
+        fills, then only when they complete the revolution at which the next update is due
+        (one spline per update instead of one per message)."""
+        tsa = self._tsa
+        if not tsa.full or tsa.last_rev is None:
+            return True
+        need_end = tsa.last_rev + 1 + max(self.config.update_revs - self._since, 1)
+        return bool(a[max(a.size - 1 - tsa.margin, 0)] >= 2.0 * math.pi * need_end)
+
+    def _trim(self) -> None:
+        """Drop the raw blocks that no later window can reach."""
+        last = self._tsa.last_rev
+        blocks = self._blocks
+        if last is not None:
+            keep_from = 2.0 * math.pi * (last + 2 - self.config.window_revs)
+            while len(blocks) > 1 and blocks[0][1][-1] < keep_from:
+                self._n_raw -= blocks.pop(0)[0].size
+        while len(blocks) > 1 and self._n_raw - blocks[0][0].size > _MAX_BUFFER:
+            self._n_raw -= blocks.pop(0)[0].size
+
+    def _frame(self) -> Frame:
+        c = self.config
+        if len(self._blocks) > 1:
+            self._blocks = [tuple(np.concatenate(col) for col in zip(*self._blocks))]
+        tt, aa, xx = self._blocks[0]
+        end_rev = int(self._tsa.last_rev) + 1
+        a_end = 2.0 * math.pi * end_rev
+        a_start = a_end - 2.0 * math.pi * c.window_revs
+        i0 = int(np.searchsorted(aa, a_start))
+        i1 = int(np.searchsorted(aa, a_end))
+        xw = xx[i0:i1]
+        t_end = float(np.interp(a_end, aa, tt))
+        t_start = float(np.interp(a_start, aa, tt))
+        keep = max(i0 - 2, 0)                 # later windows start later
+        self._blocks = [(tt[keep:], aa[keep:], xx[keep:])]
+        self._n_raw = tt.size - keep
+        m = Moments.of(xw)
+        r = m.rms
+        values = {
+            'rms': r, 'kurtosis': m.kurtosis,
+            'crest_factor': float(np.max(np.abs(xw))) / r if r > 0.0 else math.nan,
+        }
+        parts = decompose_tsa(self._tsa.tsa().signal, c.teeth, c.n_shaft_orders)
+        sb = sideband_amplitudes(parts.amplitudes, c.teeth, c.harmonics, c.n_sidebands)
+        n = c.n_sidebands
+        values.update(
+            residual_rms=rms(parts.residual), residual_kurtosis=kurtosis(parts.residual),
+            residual_crest_factor=crest_factor(parts.residual),
+            fm0=fm0(parts.tsa, c.teeth), fm4=fm4(parts.difference),
+            na4=self._na4.update(parts.residual),
+            ser=sideband_energy_ratio(sb[0], min(n, 6)))
+        for h, row in zip(c.harmonics, sb):
+            values[f'sideband_h{h}'] = float(row[:n].sum() + row[n + 1:].sum())
+        values = {k: float(values[k]) for k in self._names}
+        dt = t_end - t_start
+        speed = 60.0 * c.window_revs / dt if dt > 0 else math.nan
+        return Frame(t_end, t_start, values, sb, speed, self.total_revs, end_rev)
+
+
+# -- input checks -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Verdict:
+    """What to do with a block: ``accept`` it (``new_segment``: after resetting the
+    windows), and the bad-input ``kinds`` found with a human ``reason``."""
+
+    accept: bool
+    new_segment: bool = False
+    kinds: tuple[str, ...] = ()
+    reason: str = ''
+
+
+class InputChecker:
+    """Continuity of the stream of blocks: time, sample rate, shaft angle.
+
+    A *segment* is a run of blocks whose time channel continues at one sample rate.  A
+    block is dropped when it cannot be used at all (non-finite samples, time or angle not
+    increasing inside it, a gap inside it, out of order, duplicated); it starts a new
+    segment (the windows restart) after a gap, a changed sample rate or an angle that went
+    back.  After :data:`_RESYNC_BLOCKS` continuous blocks behind the stream (a publisher
+    restarted with an earlier clock) they are taken as the new stream.
+    """
+
+    def __init__(self) -> None:
+        self.sample_rate_hz = math.nan
+        self.samples_per_message = 0
+        self.restarts = 0
+        self.break_segment()
+
+    def break_segment(self) -> None:
+        """The next block starts a new segment without being compared with the last one."""
+        self._t_end: float | None = None
+        self._a_end = math.nan
+        self._firsts: deque[float] = deque(maxlen=16)
+        self._behind_end: float | None = None
+        self._behind_count = 0
+
+    def check(self, t: np.ndarray, a: np.ndarray, x: np.ndarray) -> Verdict:
+        n = t.size
+        # one reduction per channel: a NaN or Inf anywhere makes the sum non-finite
+        if not math.isfinite(float(t.sum()) + float(a.sum()) + float(x.sum())):
+            bad = ~(np.isfinite(t) & np.isfinite(a) & np.isfinite(x))
+            if bad.any():
+                self.break_segment()
+                return Verdict(False, kinds=('non_finite',),
+                               reason=f'{int(bad.sum())} of {n} samples are NaN or Inf')
+        dt = np.diff(t)
+        dt_min, dt_max = float(dt.min()), float(dt.max())
+        if not dt_min > 0.0:
+            self.break_segment()
+            return Verdict(False, kinds=('out_of_order',),
+                           reason='time does not increase inside the message')
+        fs = (n - 1) / (t[-1] - t[0])
+        if n > 2 and dt_max > _GAP_PERIODS * dt_min:
+            self.break_segment()
+            return Verdict(False, kinds=('gap',),
+                           reason=f'a gap of {dt_max * 1e3:.3f} ms inside the message')
+        if not float(np.diff(a).min()) > 0.0:
+            self.break_segment()
+            return Verdict(False, kinds=('angle',),
+                           reason='the shaft angle does not increase inside the message')
+        self.samples_per_message = n
+        if self._t_end is None:
+            return self._start(t, a, fs, (), '')
+        period = 1.0 / self.sample_rate_hz
+        # float64 holds a ROS time (~1.8e9 s) to 0.24 us: allow that in the rate estimate
+        tol = _RATE_TOLERANCE + 4.0 * np.spacing(abs(t[-1])) / (t[-1] - t[0])
+        if abs(fs / self.sample_rate_hz - 1.0) > tol:
+            return self._start(t, a, fs, ('sample_rate',),
+                               f'sample rate changed from {self.sample_rate_hz:.6g} to '
+                               f'{fs:.6g} Hz')
+        step = t[0] - self._t_end
+        if step < 0.5 * period:
+            return self._behind(t, a, fs, period)
+        self._behind_count = 0
+        if step > _GAP_PERIODS * period:
+            return self._start(t, a, fs, ('gap',), f'a gap of {step * 1e3:.3f} ms '
+                                                   f'({step / period - 1:.0f} samples missing)')
+        if not a[0] > self._a_end:
+            return self._start(t, a, fs, ('angle',), 'the shaft angle went back')
+        self._continue(t, a)
+        return Verdict(True)
+
+    def _behind(self, t, a, fs, period) -> Verdict:
+        if any(abs(t[0] - f) < 0.5 * period for f in self._firsts):
+            return Verdict(False, kinds=('duplicate',),
+                           reason=f'a message starting at t = {t[0]:.6f} s came twice')
+        if (self._behind_end is not None
+                and abs(t[0] - self._behind_end - period) < 0.5 * period):
+            self._behind_count += 1
+        else:
+            self._behind_count = 1
+        self._behind_end = t[-1]
+        if self._behind_count >= _RESYNC_BLOCKS:
+            self.restarts += 1
+            return self._start(t, a, fs, ('out_of_order',),
+                               'time went back for several messages: stream restarted')
+        return Verdict(False, kinds=('out_of_order',),
+                       reason=f'a message starting at t = {t[0]:.6f} s is '
+                              f'{(self._t_end - t[0]) * 1e3:.3f} ms behind the stream')
+
+    def _start(self, t, a, fs, kinds, reason) -> Verdict:
+        self.break_segment()
+        self.sample_rate_hz = float(fs)
+        self._continue(t, a)
+        return Verdict(True, True, kinds, reason)
+
+    def _continue(self, t, a) -> None:
+        self._t_end = float(t[-1])
+        self._a_end = float(a[-1])
+        self._firsts.append(float(t[0]))
+        self._behind_end = None
+        self._behind_count = 0
+
+
+# -- the monitor --------------------------------------------------------------------------
+@dataclass
+class CheckStatus:
+    """Content of one diagnostic status: check name, level, message, (key, value) pairs."""
+
+    check: str
+    level: Level
+    message: str
+    values: list[tuple[str, str]]
+
+
+@dataclass
+class Update:
+    """What one message produced."""
+
+    frames: list[Frame]
+    transitions: list[Transition]
+    bad: tuple[str, ...] = ()
+    reason: str = ''
+
+
+def _fmt(v: float | None) -> str:
+    if v is None:
+        return 'off'
+    return f'{v:.6g}'
+
+
+class Monitor:
+    """The whole monitor for one vibration stream (see the module docstring).
+
+    Times: ``wall_now`` is a monotonic clock in seconds (arrival of messages, STALE);
+    ``t_now`` is the time stamped on input and STALE transitions (ROS time in the node).
+    """
+
+    INPUT = 'input'
+
+    def __init__(self, config: MonitorConfig, wall_now: float):
+        self.config = config
+        self.counters: dict[str, int] = dict.fromkeys(BAD_INPUT, 0)
+        self.non_finite_samples = 0
+        self.received = 0
+        self.accepted = 0
+        self.last_bad = ''
+        self._wall_bad: float | None = None
+        self._wall_msg: float | None = None
+        self._wall_ok = wall_now
+        self._wall_start = wall_now
+        self._stale = False
+        self._slow = False
+        self._speed_rpm = math.nan
+        self._channel_unit = ''
+        self._input_level = Level.OK
+        self._t_max = -math.inf
+        self._columns: tuple | None = None
+        self.checker = InputChecker()
+        self._build()
+
+    def _build(self) -> None:
+        c = self.config
+        self.engine = WindowEngine(c)
+        self.names = indicator_names(c.harmonics)
+        specs = [s for s in (c.threshold_spec(n) for n in self.names) if s is not None]
+        self.bank = AlarmBank(specs, t_start=-math.inf)  # STALE from start if no input
+        self.last_frame: Frame | None = None
+        self.updates = 0
+        self._stale = False          # re-evaluated (for the new alarms) at the next tick
+        self.checker.break_segment()
+
+    # -- configuration ------------------------------------------------------------------
+    def reconfigure(self, config: MonitorConfig, t_now: float) -> tuple[str, list[Transition]]:
+        """Apply a validated configuration.
+
+        ``'rebuilt'`` when the windows or the indicator set change (windows, baselines and
+        NA4's history start again, every level OK), else ``'updated'``: alarm specs are
+        replaced in place (levels kept, hold timers restarted; a changed mode or
+        baseline_revs learns the baseline again), an alarm switched off is dropped and
+        one switched on starts at OK.  Returns the kind and a transition for every check
+        whose level changed because of it (reason ``'reconfigured'``).
+        """
+        before = self.bank.levels()
+        old, self.config = self.config, config
+        kind = 'updated'
+        if old.structure() != config.structure():
+            self._build()
+            kind = 'rebuilt'
+        else:
+            wanted = {n: config.threshold_spec(n) for n in self.names}
+            kept = dict(self.bank.alarms)
+            self.bank = AlarmBank([s for s in wanted.values() if s is not None],
+                                  t_start=-math.inf)
+            for n, alarm in kept.items():    # the alarms that stay keep their state
+                if n in self.bank.alarms:
+                    if alarm.spec != wanted[n]:
+                        alarm.set_spec(wanted[n])
+                    self.bank.alarms[n] = alarm
+            self._stale = False
+        after = self.bank.levels()
+        out = [Transition(n, lev, after.get(n, Level.OK), t_now, math.nan, math.nan,
+                          'reconfigured') for n, lev in before.items()
+               if after.get(n, Level.OK) != lev]
+        return kind, out
+
+    def reset_baseline(self) -> None:
+        """Learn every baseline again from the next updates; NA4's run history restarts."""
+        for a in self.bank.alarms.values():
+            a.reset_baseline()
+        self.engine.reset_history()
+
+    # -- input --------------------------------------------------------------------------
+    def on_message(self, dim_labels: Sequence[str], dim_sizes: Sequence[int],
+                   dim_strides: Sequence[int], data_offset: int, data: Any,
+                   wall_now: float, t_now: float) -> Update:
+        """Process one vibration message (the fields of its Float64MultiArray)."""
+        self.received += 1
+        self._wall_msg = wall_now
+        c = self.config
+        try:
+            block = layout.decode(dim_labels, dim_sizes, dim_strides, data_offset, data)
+            if block.n < 2:
+                raise layout.LayoutError(f'{block.n} samples: need at least 2')
+        except layout.LayoutError as err:
+            return self._bad('layout', str(err), wall_now, t_now)
+        key = (block.labels, c.channel, c.shaft_channel)
+        if self._columns is None or self._columns[0] != key:   # labels rarely change
+            lx, la = block.find(c.channel), block.find(c.shaft_channel)
+            if lx is None or la is None:
+                missing = ', '.join(n for n, lbl in ((c.channel, lx), (c.shaft_channel, la))
+                                    if lbl is None)
+                return self._bad('missing_channel', f'no {missing} channel in '
+                                 f'[{", ".join(block.labels)}]', wall_now, t_now)
+            self._columns = (key, block.labels.index(layout.TIME), block.labels.index(la),
+                             block.labels.index(lx))
+            self._channel_unit = layout.split_label(lx)[1]
+        _, it, ia, ix = self._columns
+        d = block.data
+        t = np.ascontiguousarray(d[:, it])
+        a = np.ascontiguousarray(d[:, ia])
+        x = np.ascontiguousarray(d[:, ix])
+        verdict = self.checker.check(t, a, x)
+        if verdict.kinds:
+            kind = verdict.kinds[0]
+            if kind == 'non_finite':
+                self.non_finite_samples += int(np.count_nonzero(
+                    ~(np.isfinite(t) & np.isfinite(a) & np.isfinite(x))))
+            if not verdict.accept:
+                return self._bad(kind, verdict.reason, wall_now, t_now)
+            self._count(kind, verdict.reason, wall_now)
+        self.accepted += 1
+        self._wall_ok = wall_now
+        self._stale = False
+        if verdict.new_segment:
+            self.engine.reset_windows()
+        speed = 60.0 * (a[-1] - a[0]) / (2.0 * math.pi * (t[-1] - t[0]))
+        self._speed_rpm = speed
+        frames: list[Frame] = []
+        transitions: list[Transition] = []
+        if speed < c.min_speed_rpm:
+            if not self._slow:
+                self.engine.reset_windows()
+            self._slow = True
+        else:
+            if self._slow:
+                self.engine.reset_windows()
+            self._slow = False
+            frame = self.engine.push(t, a, x)
+            if frame is not None:
+                frames.append(frame)
+                self.last_frame = frame
+                self.updates += 1
+                self._t_max = max(self._t_max, frame.t_s)
+                transitions += self.bank.update(frame.values, frame.t_s)
+        transitions += self._input_transition(wall_now, t_now)
+        return Update(frames, transitions, verdict.kinds, verdict.reason)
+
+    def _count(self, kind: str, reason: str, wall_now: float) -> None:
+        self.counters[kind] += 1
+        self.last_bad = f'{BAD_INPUT[kind]}: {reason}'
+        self._wall_bad = wall_now
+
+    def _bad(self, kind: str, reason: str, wall_now: float, t_now: float) -> Update:
+        self._count(kind, reason, wall_now)
+        return Update([], self._input_transition(wall_now, t_now), (kind,), reason)
+
+    # -- clock --------------------------------------------------------------------------
+    def tick(self, wall_now: float, t_now: float) -> list[Transition]:
+        """Call periodically (10 Hz): STALE when no usable input for ``stale_after_s``."""
+        out: list[Transition] = []
+        stale = self.config.stale_after_s
+        if not self._stale and wall_now - self._wall_ok > stale:
+            self._stale = True
+            self.checker.break_segment()
+            self.engine.reset_windows()
+            base = self._t_max if math.isfinite(self._t_max) else 0.0
+            for tr in self.bank.check(base + stale + 1.0):
+                out.append(dataclasses.replace(tr, t=t_now))
+        out += self._input_transition(wall_now, t_now)
+        return out
+
+    def input_level(self, wall_now: float) -> tuple[Level, str]:
+        """Level and message of the input status."""
+        c = self.config
+        since_ok = wall_now - self._wall_ok
+        if since_ok > c.stale_after_s:
+            if self._wall_msg is not None and wall_now - self._wall_msg <= c.stale_after_s:
+                return Level.ERROR, (f'messages arrive but none was usable for '
+                                     f'{since_ok:.1f} s; last: {self.last_bad}')
+            if self.accepted == 0:
+                return Level.STALE, f'no vibration message for {since_ok:.1f} s (none yet)'
+            return Level.STALE, f'no vibration message for {since_ok:.1f} s'
+        if self._wall_bad is not None and wall_now - self._wall_bad <= c.bad_input_hold_s:
+            return Level.WARN, f'bad input {wall_now - self._wall_bad:.1f} s ago: {self.last_bad}'
+        if self.accepted == 0:
+            return Level.OK, 'waiting for the first vibration message'
+        if self._slow:
+            return Level.OK, (f'shaft at {self._speed_rpm:.1f} rpm, below min_speed_rpm '
+                              f'({c.min_speed_rpm:g}): indicators paused')
+        return Level.OK, (f'{self.checker.sample_rate_hz:.6g} Hz, '
+                          f'{self.checker.samples_per_message} samples per message, '
+                          f'{self._speed_rpm:.1f} rpm')
+
+    def _input_transition(self, wall_now: float, t_now: float) -> list[Transition]:
+        level, message = self.input_level(wall_now)
+        if level == self._input_level:
+            return []
+        old, self._input_level = self._input_level, level
+        reason = {Level.STALE: 'stale', Level.OK: 'recover'}.get(level, 'raise' if level > old
+                                                                 else 'clear')
+        return [Transition(self.INPUT, old, level, t_now, math.nan, math.nan,
+                           f'{reason}: {message}')]
+
+    # -- diagnostics --------------------------------------------------------------------
+    @property
+    def channel_unit(self) -> str:
+        return self._channel_unit
+
+    def level(self) -> Level:
+        """Highest level of the indicator checks (STALE counts as above ERROR)."""
+        return max((a.level for a in self.bank.alarms.values()), default=Level.OK)
+
+    def statuses(self, wall_now: float) -> list[CheckStatus]:
+        """The input status, then one status per indicator (alarm off: level OK)."""
+        out = [self._input_status(wall_now)]
+        out += [self._indicator_status(n, wall_now) for n in self.names]
+        return out
+
+    def _input_status(self, wall_now: float) -> CheckStatus:
+        c = self.config
+        level, message = self.input_level(wall_now)
+        ks = self.checker
+        since = wall_now - (self._wall_msg if self._wall_msg is not None else self._wall_start)
+        values = [
+            ('channel', c.channel + (f' ({self._channel_unit})' if self._channel_unit else '')),
+            ('shaft channel', c.shaft_channel + ' (rad)'),
+            ('messages received', str(self.received)),
+            ('messages used', str(self.accepted)),
+            *((f'bad input: {text} (messages)', str(self.counters[k]))
+              for k, text in BAD_INPUT.items()),
+            ('NaN or Inf samples', str(self.non_finite_samples)),
+            ('stream restarts (time went back)', str(ks.restarts)),
+            ('last bad input', self.last_bad or 'none'),
+            ('sample rate (Hz)', _fmt(ks.sample_rate_hz)),
+            ('samples per message', str(ks.samples_per_message)),
+            (f'{c.watched_gear} speed (rpm)', _fmt(self._speed_rpm)),
+            ('mesh frequency (Hz)', _fmt(self._speed_rpm / 60.0 * c.teeth)),
+            ('revolutions processed', str(self.engine.total_revs)),
+            ('revolutions in the window', f'{self.engine.revs_in_window} of {c.window_revs}'),
+            ('since the last message (s)', f'{since:.3f}'),
+            ('stale after (s)', _fmt(c.stale_after_s)),
+        ]
+        return CheckStatus(self.INPUT, level, message, values)
+
+    def _indicator_status(self, name: str, wall_now: float) -> CheckStatus:
+        c = self.config
+        unit = indicator_unit(name, self._channel_unit) or '?'
+        shown = '' if unit == '1' else f' {unit}'
+        f = self.last_frame
+        value = f.values.get(name, math.nan) if f is not None else math.nan
+        alarm: IndicatorAlarm | None = self.bank.alarms.get(name)
+        values = [(f'value ({unit})', _fmt(value))]
+        if alarm is None:
+            values.append(('alarm', 'disabled'))
+            msg = f'{name} = {_fmt(value)}{shown} (no alarm)' if f else 'waiting for a window'
+            return CheckStatus(name, Level.OK, msg, values)
+        s = alarm.spec
+        warn, error = alarm.limit(Level.WARN), alarm.limit(Level.ERROR)
+        mode = ('absolute' if s.mode == 'absolute' else
+                'factor' if s.basis == 'factor' else 'sigma')
+        b = alarm.baseline
+        values += [
+            (f'warn limit ({unit})', _fmt(warn)),
+            (f'error limit ({unit})', _fmt(error)),
+            (f'warn clears below ({unit})', _fmt(alarm.clear_limit(Level.WARN))),
+            (f'error clears below ({unit})', _fmt(alarm.clear_limit(Level.ERROR))),
+            ('mode', mode),
+            ('warn setting (' + {'absolute': unit, 'factor': 'x baseline median',
+                                 'sigma': 'robust sigmas'}[mode] + ')', _fmt(s.warn)),
+            ('error setting (' + {'absolute': unit, 'factor': 'x baseline median',
+                                  'sigma': 'robust sigmas'}[mode] + ')', _fmt(s.error)),
+            ('deadband (fraction of the limit)', _fmt(s.deadband)),
+            ('hold (s)', _fmt(s.hold_s)),
+        ]
+        if s.mode == 'relative':
+            state = ('learned' if b.frozen else
+                     f'learning: {b.n_values} of {b.n_windows} updates')
+            values += [('baseline', state), (f'baseline median ({unit})', _fmt(b.median)),
+                       (f'baseline sigma ({unit})', _fmt(b.sigma if b.frozen else math.nan))]
+        if f is not None:
+            values += [('time of the value (s)', f'{f.t_s:.6f}'),
+                       ('window (revolutions)', str(c.window_revs)),
+                       (f'{c.watched_gear} speed over the window (rpm)', _fmt(f.speed_rpm))]
+        level = alarm.level
+        if level == Level.STALE:
+            since = wall_now - self._wall_ok
+            msg = f'{name}: no usable input for {since:.1f} s'
+        elif f is None:
+            msg = f'{name}: waiting for the first full window'
+        elif alarm.learning:
+            msg = (f'{name} = {_fmt(value)}{shown}: learning the baseline '
+                   f'({b.n_values}/{b.n_windows})')
+        else:
+            msg = (f'{name} = {_fmt(value)}{shown} (warn >= {_fmt(warn)}, '
+                   f'error >= {_fmt(error)})')
+        return CheckStatus(name, level, msg, values)

@@ -1,0 +1,479 @@
+"""The monitor node: gear condition indicators and alarms from a vibration stream.
+
+    ros2 run gear_vib_sim monitor --ros-args -r __ns:=/gearbox_1 -p channel:=pinion_y_accel
+    gear-vib monitor --ros-args --params-file config/monitor.yaml
+
+Subscribes to ``vibration`` (std_msgs/Float64MultiArray, the contract of
+:mod:`gear_vib_sim.channel_layout`; best-effort QoS, so it hears best-effort and reliable
+publishers) and publishes, every update of the rolling windows (every ``update_revs``
+revolutions of the watched shaft):
+
+* ``indicators/<name>`` (std_msgs/Float64, one number per topic for plotting tools):
+  ``rms``, ``residual_rms`` and ``sideband_h<h>`` in the watched channel's unit (m/s^2 for
+  an accelerometer channel, m for a displacement); ``kurtosis``, ``crest_factor``,
+  ``residual_kurtosis``, ``residual_crest_factor``, ``fm0``, ``fm4``, ``na4``, ``ser``
+  dimensionless; ``speed_rpm`` (rpm) the followed speed of the watched shaft;
+* ``indicators/all`` (Float64MultiArray, one row in the vibration layout): ``time_s`` (the
+  sample time at the end of the window), ``window_start_s``, ``speed_rpm``,
+  ``revolutions``, then every indicator (labels carry the unit suffix);
+* ``indicators/sidebands`` (Float64MultiArray): amplitudes ``A(h Z + k)``, one row per
+  harmonic, columns k = -n..n; the labels list them;
+* ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, reliable, every
+  ``diagnostics_period_s`` and at once on a level change): one status per check named
+  ``<fully qualified node name>: <check>`` with ``hardware_id``: ``input`` (stream health,
+  counters of every kind of bad input) and one per indicator (value, limits, baseline,
+  settings as KeyValues with units);
+* ``alarm`` (diagnostic_msgs/DiagnosticStatus, reliable): one message per level change of
+  any check (its new level; from, to, reason, value and limit as KeyValues), also logged.
+
+Service ``~/reset_baseline`` (std_srvs/Trigger) learns the baselines again.  Parameters
+(``gear-vib``'s parameter contract, :data:`gear_vib_sim.params.MONITOR_SPECS`, plus
+``pinion_teeth`` and ``gear_teeth``) are validated in the on-set callback (rejected with a
+reason naming the parameter) and applied in the post-set callback.  No signal processing
+here: :mod:`gear_vib_sim.monitor` does it all.
+"""
+from __future__ import annotations
+
+import os  # noqa: I100
+
+# Busy-waiting OpenBLAS worker threads would count as CPU time of this node (the products
+# here are far too small to gain from threads): one thread, set before numpy loads BLAS.
+for _var in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS'):
+    os.environ.setdefault(_var, '1')
+
+import array  # noqa: E402, I100, I202
+import ctypes  # noqa: E402
+import math  # noqa: E402
+import re  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from typing import Any  # noqa: E402
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
+import rclpy  # noqa: E402
+from rclpy.event_handler import PublisherEventCallbacks  # noqa: E402
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+from . import channel_layout as layout  # noqa: E402
+from .alarms import Level, Transition  # noqa: E402
+from .monitor import (check_param, Frame, indicator_unit, Monitor,  # noqa: E402
+                      MONITOR_PARAMS, MonitorConfig)
+from .params import ALL_SPECS, ParameterError  # noqa: E402
+from .ros_params import coerce_integers, descriptor, result  # noqa: E402
+
+__all__ = ['MonitorNode', 'MonitorView', 'main', 'pin_blas_threads', 'spin_batched']
+
+INPUT_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.BEST_EFFORT,
+                       history=HistoryPolicy.KEEP_LAST)
+RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      history=HistoryPolicy.KEEP_LAST)
+ALARM_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                       history=HistoryPolicy.KEEP_LAST)
+WAKE_PERIOD_S = 0.1      # main(): at most one executor wake-up per this period
+MAX_BATCH = 1000         # messages processed per wake-up at most
+# No QoS-event handlers on the indicator publishers: each one is a waitable that rclpy's
+# executor visits on every wake-up (dozens of them cost more CPU than the indicators).
+_QUIET = {'event_callbacks': PublisherEventCallbacks(use_default_callbacks=False)}
+_LEVEL_BYTES = {Level.OK: DiagnosticStatus.OK, Level.WARN: DiagnosticStatus.WARN,
+                Level.ERROR: DiagnosticStatus.ERROR, Level.STALE: DiagnosticStatus.STALE}
+
+
+def pin_blas_threads() -> None:
+    """One OpenBLAS thread even if numpy was imported before this module (``gear-vib``)."""
+    try:
+        with open('/proc/self/maps', encoding='utf-8') as f:
+            paths = sorted(set(re.findall(r'(/\S*openblas\S*\.so\S*)', f.read())))
+    except OSError:
+        return
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for sym in ('openblas_set_num_threads', 'scipy_openblas_set_num_threads64_',
+                    'scipy_openblas_set_num_threads'):
+            fn = getattr(lib, sym, None)
+            if fn is not None:
+                fn(1)
+                break
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, (tuple, array.array)) or (
+            hasattr(value, 'tolist') and not isinstance(value, str)):
+        return list(value)
+    return value
+
+
+def _fmt(v: float) -> str:
+    return f'{v:.6g}' if v is not None else 'off'
+
+
+def _array_message(dims: list[tuple[str, int]], rows: list[float]) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    n_cols = dims[1][1]
+    msg.layout.dim = [MultiArrayDimension(label=dims[0][0], size=dims[0][1],
+                                          stride=dims[0][1] * n_cols),
+                      MultiArrayDimension(label=dims[1][0], size=n_cols, stride=n_cols)]
+    msg.layout.data_offset = 0
+    msg.data = array.array('d', rows)
+    return msg
+
+
+class MonitorNode(Node):
+    """Gear condition monitor (see the module docstring)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('monitor', **kwargs)
+        self._ready = False
+        self._values = self._declare()
+        config = MonitorConfig.from_params(self._values)
+        self._monitor = Monitor(config, time.monotonic())
+        self._prefix = self.get_fully_qualified_name()
+        self._sub = self.create_subscription(Float64MultiArray, 'vibration',
+                                             self._on_vibration, INPUT_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
+        self._alarm_pub = self.create_publisher(DiagnosticStatus, 'alarm', ALARM_QOS)
+        self._all_pub = self.create_publisher(Float64MultiArray, 'indicators/all', RELIABLE,
+                                              **_QUIET)
+        self._sb_pub = self.create_publisher(Float64MultiArray, 'indicators/sidebands',
+                                             RELIABLE, **_QUIET)
+        self._speed_pub = self.create_publisher(Float64, 'indicators/speed_rpm', RELIABLE,
+                                                **_QUIET)
+        self._pubs: dict[str, Any] = {}
+        self._make_publishers()
+        self._reset_srv = self.create_service(Trigger, '~/reset_baseline', self._on_reset)
+        self.add_pre_set_parameters_callback(coerce_integers)
+        self.add_on_set_parameters_callback(self._on_set)
+        self.add_post_set_parameters_callback(self._post_set)
+        # STALE is checked where diagnostic_updater checks it: at every diagnostics period
+        self._diag_timer = self.create_timer(config.diagnostics_period_s, self._on_period)
+        self._ready = True
+        c = config
+        self.get_logger().info(
+            f'watching {c.channel} on {self._sub.topic_name} with the {c.watched_gear} shaft '
+            f'({c.teeth} teeth): windows of {c.window_revs} revolutions every '
+            f'{c.update_revs}, baseline over {c.baseline_revs} revolutions; diagnostics as '
+            f"'{self._prefix}: <check>'")
+
+    # -- set-up ---------------------------------------------------------------------------
+    def _declare(self) -> dict[str, Any]:
+        values = {}
+        for name in MONITOR_PARAMS:
+            spec = ALL_SPECS[name]
+            param = self.declare_parameter(name, spec.default, descriptor(spec))
+            values[name] = check_param(name, _plain(param.value))
+        return values
+
+    def _make_publishers(self) -> None:
+        for name in self._monitor.names:
+            if name not in self._pubs:
+                self._pubs[name] = self.create_publisher(Float64, f'indicators/{name}',
+                                                         RELIABLE, **_QUIET)
+
+    @property
+    def hardware_id(self) -> str:
+        hw = self._monitor.config.hardware_id
+        if hw:
+            return hw
+        ns = self.get_namespace().strip('/')
+        return f'{ns}/gear_pair' if ns else 'gear_pair'
+
+    @property
+    def monitor(self) -> Monitor:
+        return self._monitor
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    # -- input ----------------------------------------------------------------------------
+    def _on_vibration(self, msg: Float64MultiArray) -> None:
+        """Process the message and whatever else is queued already: one executor wake-up
+        per batch (rclpy's executor costs about 0.5 ms per wake-up, more than the work)."""
+        self._process(msg)
+        self._drain()
+
+    def _drain(self) -> None:
+        """Process the vibration messages already queued (also from the timer, so that a
+        wake-up spent on it does not delay them)."""
+        sub = self._sub
+        for _ in range(MAX_BATCH):
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is None:
+                break
+            self._process(taken[0])
+
+    def _process(self, msg: Float64MultiArray) -> None:
+        dims = msg.layout.dim
+        upd = self._monitor.on_message([d.label for d in dims], [d.size for d in dims],
+                                       [d.stride for d in dims], msg.layout.data_offset,
+                                       msg.data, time.monotonic(), self._now())
+        for frame in upd.frames:
+            self._publish_frame(frame)
+        if upd.bad:
+            self.get_logger().warning(f'bad input ({upd.bad[0]}): {upd.reason}',
+                                      throttle_duration_sec=1.0)
+        self._emit(upd.transitions)
+
+    def _publish_frame(self, f: Frame) -> None:
+        unit = self._monitor.channel_unit
+        msg = Float64()
+        for name, value in f.values.items():
+            msg.data = value
+            self._pubs[name].publish(msg)
+        msg.data = f.speed_rpm
+        self._speed_pub.publish(msg)
+        labels = ['time_s', 'window_start_s', 'speed_rpm', 'revolutions']
+        for name in f.values:
+            u = indicator_unit(name, unit)
+            labels.append(layout.label(name, u) if u in layout.UNIT_SUFFIX and u != '1'
+                          else name)
+        row = [f.t_s, f.t_start_s, f.speed_rpm, float(f.revs), *f.values.values()]
+        self._all_pub.publish(_array_message([(layout.SAMPLES_LABEL, 1),
+                                              (','.join(labels), len(labels))], row))
+        c = self._monitor.config
+        n = c.n_sidebands
+        sb = f.sidebands
+        self._sb_pub.publish(_array_message(
+            [('harmonics:' + ','.join(str(h) for h in c.harmonics), sb.shape[0]),
+             ('sideband_order:' + ','.join(str(k) for k in range(-n, n + 1)), sb.shape[1])],
+            sb.ravel().tolist()))
+
+    # -- clock and diagnostics ------------------------------------------------------------
+    def _on_period(self) -> None:
+        self._drain()
+        if not self._emit(self._monitor.tick(time.monotonic(), self._now())):
+            self._publish_diagnostics()
+
+    def _emit(self, transitions: list[Transition]) -> bool:
+        """Log and publish transitions, then /diagnostics at once; False if none."""
+        if not transitions:
+            return False
+        unit = self._monitor.channel_unit
+        log = self.get_logger()
+        for tr in transitions:
+            u = '' if tr.name == Monitor.INPUT else indicator_unit(tr.name, unit)
+            u = '' if u == '1' else u
+            text = f'{tr.name}: {tr.from_level.name} -> {tr.to_level.name} ({tr.reason})'
+            if math.isfinite(tr.value):
+                text += f', value {tr.value:.6g}{" " + u if u else ""}'
+            if math.isfinite(tr.limit):
+                text += f', limit {tr.limit:.6g}{" " + u if u else ""}'
+            st = DiagnosticStatus(level=_LEVEL_BYTES[tr.to_level],
+                                  name=f'{self._prefix}: {tr.name}', message=text,
+                                  hardware_id=self.hardware_id)
+            label = f' ({u})' if u else ''
+            st.values = [KeyValue(key='check', value=tr.name),
+                         KeyValue(key='from', value=tr.from_level.name),
+                         KeyValue(key='to', value=tr.to_level.name),
+                         KeyValue(key='reason', value=tr.reason),
+                         KeyValue(key=f'value{label}', value=_fmt(tr.value)),
+                         KeyValue(key=f'limit{label}', value=_fmt(tr.limit)),
+                         KeyValue(key='time (s)', value=f'{tr.t:.6f}')]
+            self._alarm_pub.publish(st)
+            if tr.to_level in (Level.WARN, Level.STALE) and tr.to_level > tr.from_level:
+                log.warning(text)
+            elif tr.to_level == Level.ERROR and tr.to_level > tr.from_level:
+                log.error(text)
+            else:
+                log.info(text)
+        self._publish_diagnostics()
+        return True
+
+    def _publish_diagnostics(self) -> None:
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        hw = self.hardware_id
+        for s in self._monitor.statuses(time.monotonic()):
+            st = DiagnosticStatus(level=_LEVEL_BYTES[s.level],
+                                  name=f'{self._prefix}: {s.check}', message=s.message,
+                                  hardware_id=hw)
+            st.values = [KeyValue(key=k, value=v) for k, v in s.values]
+            arr.status.append(st)
+        self._diag_pub.publish(arr)
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
+        self._monitor.reset_baseline()
+        c = self._monitor.config
+        response.success = True
+        response.message = (f'learning the baselines again over the next {c.baseline_revs} '
+                            f'revolutions ({c.baseline_windows} updates)')
+        self.get_logger().info(response.message)
+        return response
+
+    # -- parameters -----------------------------------------------------------------------
+    @staticmethod
+    def _changes(parameters) -> dict[str, Any]:
+        return {p.name: _plain(p.value) for p in parameters if p.name in MONITOR_PARAMS}
+
+    def _on_set(self, parameters):
+        """Validate only: each value, then the whole set (rclpy checked the ranges)."""
+        if not self._ready:
+            return result()
+        try:
+            changes = {k: check_param(k, v) for k, v in self._changes(parameters).items()}
+            MonitorConfig.from_params({**self._values, **changes}, set(changes))
+        except ParameterError as err:
+            return result(err)
+        return result()
+
+    def _post_set(self, parameters) -> None:
+        if not self._ready:
+            return
+        changes = {k: check_param(k, v) for k, v in self._changes(parameters).items()}
+        if not changes:
+            return
+        old = self._monitor.config
+        self._values.update(changes)
+        config = MonitorConfig.from_params(self._values)
+        kind, transitions = self._monitor.reconfigure(config, self._now())
+        self._make_publishers()
+        if config.diagnostics_period_s != old.diagnostics_period_s:
+            self._diag_timer.timer_period_ns = int(config.diagnostics_period_s * 1e9)
+        what = ', '.join(f'{k}={v!r}' for k, v in sorted(changes.items()))
+        done = 'windows and baselines restarted' if kind == 'rebuilt' else 'applied'
+        self.get_logger().info(f'{what}: {done}')
+        self._emit(transitions)
+
+
+def _row(msg: Float64MultiArray, strip_units: bool) -> dict[str, float]:
+    labels = msg.layout.dim[1].label.split(',') if len(msg.layout.dim) == 2 else []
+    if strip_units:
+        labels = [layout.split_label(lbl)[0] for lbl in labels]
+    return dict(zip(labels, (float(v) for v in msg.data)))
+
+
+def _level(level: Any) -> int:
+    return level[0] if isinstance(level, (bytes, bytearray)) else int(level)
+
+
+class MonitorView:
+    """A client of a running simulator and monitor: their outputs as plain Python values.
+
+    The ROS side of ``gear-vib demo`` (:mod:`gear_vib_sim.demo` is a pure front-end).
+    Subscribes in ``namespace`` to ``fault_state`` (full labels: ``crack_length_m``, ...),
+    ``indicators/all`` (names without unit suffix: ``fm4``, ``residual_rms``, ...) and
+    ``alarm``, and to ``/diagnostics`` (the statuses of ``<namespace>/monitor``), and calls
+    ``on_fault(dict)``, ``on_frame(dict)``, ``on_alarm(check, level, message)`` and
+    ``on_diagnostics([(check, level, message, {key: value})])``; levels are ints 0..3.
+    Creates its own context with rclpy's signal handlers off (the caller handles SIGINT).
+    """
+
+    def __init__(self, namespace: str, on_fault, on_frame, on_alarm, on_diagnostics):
+        from rclpy.context import Context
+        from rclpy.qos import DurabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
+        self.ns = '/' + namespace.strip('/')
+        self._prefix = f'{self.ns}/monitor: '
+        self.context = Context()
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node('demo_view', namespace=self.ns, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        deep = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
+        n = self.node
+        n.create_subscription(Float64MultiArray, 'fault_state',
+                              lambda m: on_fault(_row(m, False)), latched)
+        n.create_subscription(Float64MultiArray, 'indicators/all',
+                              lambda m: on_frame(_row(m, True)), deep)
+
+        def alarm(m: DiagnosticStatus) -> None:
+            if m.name.startswith(self._prefix):
+                on_alarm(m.name[len(self._prefix):], _level(m.level), m.message)
+
+        def diagnostics(m: DiagnosticArray) -> None:
+            out = [(st.name[len(self._prefix):], _level(st.level), st.message,
+                    {kv.key: kv.value for kv in st.values})
+                   for st in m.status if st.name.startswith(self._prefix)]
+            if out:
+                on_diagnostics(out)
+        n.create_subscription(DiagnosticStatus, 'alarm', alarm, deep)
+        n.create_subscription(DiagnosticArray, '/diagnostics', diagnostics, RELIABLE)
+
+    def spin_once(self, timeout_s: float) -> None:
+        self.executor.spin_once(timeout_sec=timeout_s)
+
+    def set_parameters(self, node_name: str, values: dict[str, float],
+                       timeout_s: float = 5.0) -> str:
+        """Set DOUBLE parameters of ``<namespace>/<node_name>`` in one SetParameters call
+        (as ``ros2 param set`` does); returns '' on success, else the reason."""
+        from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+        from rcl_interfaces.srv import SetParameters
+        client = self.node.create_client(SetParameters,
+                                         f'{self.ns}/{node_name}/set_parameters')
+        try:
+            if not client.wait_for_service(timeout_sec=timeout_s):
+                return f'no {self.ns}/{node_name}/set_parameters service'
+            req = SetParameters.Request()
+            req.parameters = [Parameter(name=k, value=ParameterValue(
+                type=ParameterType.PARAMETER_DOUBLE, double_value=float(v)))
+                for k, v in values.items()]
+            future = client.call_async(req)
+            end = time.monotonic() + timeout_s
+            while not future.done() and time.monotonic() < end:
+                self.executor.spin_once(timeout_sec=0.05)
+            if not future.done():
+                return 'set_parameters did not answer'
+            bad = [r.reason for r in future.result().results if not r.successful]
+            return '; '.join(bad)
+        finally:
+            self.node.destroy_client(client)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def spin_batched(executor: SingleThreadedExecutor, context, period: float = WAKE_PERIOD_S,
+                 ) -> None:
+    """Spin with at most one wake-up per ``period``: the vibration callback then takes the
+    messages queued meanwhile in one go (50 messages/s cost one wake-up each otherwise).
+    Adds at most ``period`` to the latency; services and timers are served as usual."""
+    next_wake = time.monotonic()
+    while context.ok():
+        executor.spin_once(timeout_sec=1.0)
+        next_wake = max(next_wake + period, time.monotonic() - period)
+        delay = next_wake - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run gear_vib_sim monitor`` and ``gear-vib monitor``."""
+    pin_blas_threads()
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = MonitorNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        spin_batched(executor, node.context)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ParameterError as err:
+        print(f'monitor: invalid parameter {err.name}: {err.reason}', file=sys.stderr)
+        code = 2
+    except Exception as err:  # noqa: BLE001 - an invalid start-up parameter from rclpy
+        if type(err).__name__.startswith(('InvalidParameter', 'ParameterImmutable')):
+            print(f'monitor: {err}', file=sys.stderr)
+            code = 2
+        else:
+            raise
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

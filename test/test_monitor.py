@@ -1,0 +1,463 @@
+"""The monitor's pure core (gear_vib_sim.monitor): parameters, windows and indicators,
+input checks, alarm boundaries, STALE, baseline and reconfiguration.  No ROS here."""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from gear_vib_sim import indicators as ind
+from gear_vib_sim.alarms import Level
+from gear_vib_sim.monitor import (BAD_INPUT, check_param, indicator_names, InputChecker,
+                                  Monitor, monitor_defaults, MONITOR_PARAMS, MonitorConfig,
+                                  WindowEngine)
+from gear_vib_sim.params import ALL_SPECS, MONITOR_ALARM_GROUPS, ParameterError
+
+ROOT = Path(__file__).resolve().parents[1]
+FS = 51200.0
+RPM = 2000.0
+T0 = 1.7e9                          # ROS-time-like stamps: float64 resolution 0.24 us
+LABELS = 'time_s,pinion_angle_rad,pinion_y_accel_mps2'
+
+
+# -- synthetic streams ---------------------------------------------------------------------
+def tone(amps: dict[int, float], noise: float = 0.0, seed: int = 0):
+    """x(theta) = sum a_m cos(m theta) (shaft orders m) plus white noise."""
+    rng = np.random.default_rng(seed)
+
+    def x(theta):
+        out = sum(a * np.cos(m * theta) for m, a in amps.items())
+        return out + (rng.normal(0.0, noise, theta.size) if noise else 0.0)
+    return x
+
+
+class Stream:
+    """Blocks of (time, pinion angle, signal) as the simulator publishes them."""
+
+    def __init__(self, signal, rpm=RPM, fs=FS, block=1024, t0=T0):
+        self.signal, self.fs, self.block = signal, fs, block
+        self.omega = rpm / 60.0 * 2 * math.pi
+        self.n, self.t0, self.theta = 0, t0, 0.0
+
+    def next(self, n=None, signal=None, rpm=None):
+        """The next block as a (labels, sizes, strides, offset, flat data) message."""
+        n = n or self.block
+        if rpm is not None:
+            self.omega = rpm / 60.0 * 2 * math.pi
+        k = np.arange(n)
+        t = self.t0 + (self.n + k) / self.fs
+        theta = self.theta + self.omega * k / self.fs
+        x = (signal or self.signal)(theta)
+        self.theta += self.omega * n / self.fs
+        self.n += n
+        return message(np.column_stack([t, theta, x]))
+
+    def skip(self, n):
+        self.theta += self.omega * n / self.fs
+        self.n += n
+
+
+def message(rows, labels=LABELS):
+    rows = np.ascontiguousarray(rows, dtype=float)
+    n, c = rows.shape
+    return ['samples', labels], [n, c], [n * c, c], 0, rows.ravel()
+
+
+def feed(mon, msgs, wall=0.0):
+    frames, trs = [], []
+    for m in msgs:
+        u = mon.on_message(*m, wall, wall)
+        frames += u.frames
+        trs += u.transitions
+    return frames, trs
+
+
+def config(**kw):
+    return MonitorConfig.from_params(kw)
+
+
+def only(check, mode='absolute', warn=1.0, error=5.0, deadband=0.1, hold=0.0, **kw):
+    """A config with every alarm off except one."""
+    p = {f'alarms.{g}.mode': 'disabled' for g in MONITOR_ALARM_GROUPS}
+    p.update({f'alarms.{check}.mode': mode, f'alarms.{check}.warn': warn,
+              f'alarms.{check}.error': error, f'alarms.{check}.deadband_fraction': deadband,
+              f'alarms.{check}.hold_s': hold})
+    p.update(kw)
+    return MonitorConfig.from_params(p)
+
+
+# -- parameters ----------------------------------------------------------------------------
+def test_config_file_holds_every_default():
+    data = yaml.safe_load((ROOT / 'config' / 'monitor.yaml').read_text())
+    params = dict(data['/**/monitor']['ros__parameters'])
+    for group, fields in params.pop('alarms').items():
+        for field, value in fields.items():
+            params[f'alarms.{group}.{field}'] = value
+    assert set(params) == set(MONITOR_PARAMS)
+    for name, value in params.items():
+        spec = ALL_SPECS[name]
+        assert value == spec.default and type(value) is spec.kind, name
+        assert check_param(name, value) == value
+    for name in MONITOR_PARAMS:
+        assert ALL_SPECS[name].description and ALL_SPECS[name].unit, name
+
+
+@pytest.mark.parametrize('name, value, word', [
+    ('channel', 3, 'channel'), ('channel', ' ', 'channel'),
+    ('watched_gear', 'wheel', 'pinion, gear'), ('alarms.fm4.mode', 'loud', 'disabled, absolute'),
+    ('alarms.fm4.mode', True, 'string'),
+    ('harmonics', [], 'harmonics'), ('harmonics', [1, 1], 'twice'), ('harmonics', [0], '>= 1'),
+    ('harmonics', [1.5], 'integers'), ('window_revs', 0, 'minimum'),
+    ('stale_after_s', float('nan'), 'finite'), ('alarms.rms.deadband_fraction', 1.0, 'maximum'),
+    ('sample_rate_hz', 1e4, 'not a parameter of the monitor'),
+])
+def test_check_param_rejects_with_the_name(name, value, word):
+    with pytest.raises(ParameterError) as err:
+        check_param(name, value)
+    assert err.value.name == name and word in str(err.value)
+
+
+@pytest.mark.parametrize('values, changed, name', [
+    ({'update_revs': 11}, {'update_revs'}, 'update_revs'),
+    ({'window_revs': 4}, {'window_revs'}, 'window_revs'),
+    ({'n_sidebands': 15}, {'n_sidebands'}, 'n_sidebands'),
+    ({'pinion_teeth': 12}, {'pinion_teeth'}, 'pinion_teeth'),
+    ({'harmonics': [1, 40]}, {'harmonics'}, 'harmonics'),
+    ({'points_per_rev': 240}, {'points_per_rev'}, 'points_per_rev'),
+    ({'n_shaft_orders': 25}, {'n_shaft_orders'}, 'n_shaft_orders'),
+    ({'alarms.fm4.error': 1.2}, {'alarms.fm4.error'}, 'alarms.fm4.error'),
+    ({'alarms.fm4.warn': 2.5}, {'alarms.fm4.warn'}, 'alarms.fm4.warn'),
+    ({'alarms.fm4.warn': 0.0}, {'alarms.fm4.warn'}, 'alarms.fm4.warn'),
+])
+def test_inconsistent_sets_name_the_changed_parameter(values, changed, name):
+    with pytest.raises(ParameterError) as err:
+        MonitorConfig.from_params(values, changed)
+    assert err.value.name == name, str(err.value)
+
+
+def test_defaults_are_consistent_and_relative_to_the_baseline():
+    c = MonitorConfig.from_params(monitor_defaults())
+    assert c == MonitorConfig()
+    assert c.shaft_channel == 'pinion_angle' and c.teeth == 30
+    assert c.baseline_windows == math.ceil(c.baseline_revs / c.update_revs)
+    names = indicator_names(c.harmonics)
+    assert names[-4:] == ['sideband_h1', 'sideband_h2', 'sideband_h3', 'sideband_h4']
+    for n in names:
+        s = c.threshold_spec(n)
+        assert s.mode == 'relative' and s.error >= s.warn and s.hold_s == 3.0
+    g = MonitorConfig.from_params({'watched_gear': 'gear'})
+    assert g.teeth == 25 and g.shaft_channel == 'gear_angle'
+
+
+# -- windows and indicators ----------------------------------------------------------------
+def test_indicators_of_known_lines():
+    """Mesh 30 (1.0), sidebands 31 (0.2) and 27 (0.1), 2nd harmonic 60 (0.5): every
+    indicator has a closed form or equals the core function on the same revolutions."""
+    amps = {30: 1.0, 31: 0.2, 27: 0.1, 60: 0.5}
+    c = config()
+    eng = WindowEngine(c)
+    s = Stream(tone(amps))
+    frames = []
+    for _ in range(60):
+        t, a, x = s.next()[4].reshape(-1, 3).T
+        f = eng.push(t, a, x)
+        if f is not None:
+            frames.append(f)
+    f = frames[-1]
+    v = f.values
+    assert f.speed_rpm == pytest.approx(RPM, rel=1e-6)
+    assert f.t_s - f.t_start_s == pytest.approx(c.window_revs * 60 / RPM, abs=1e-6)
+    assert v['rms'] == pytest.approx(math.sqrt(sum(a * a for a in amps.values()) / 2),
+                                     rel=1e-6)
+    assert v['sideband_h1'] == pytest.approx(0.3, rel=1e-5)
+    assert v['ser'] == pytest.approx(0.3, rel=1e-5)
+    assert v['sideband_h2'] == pytest.approx(0.0, abs=1e-6)
+    assert f.sidebands[0, 6 + 1] == pytest.approx(0.2, rel=1e-5)   # order 31 = 30 + 1
+    assert f.sidebands[0, 6 - 3] == pytest.approx(0.1, rel=1e-5)   # order 27 = 30 - 3
+    # the TSA of the window's revolutions, computed by the core in one go
+    n_rev = int(round(FS * 60 / RPM))
+    theta = 2 * math.pi * np.arange(n_rev * c.window_revs) / n_rev
+    tsa = ind.tsa_from_angle(tone(amps)(theta), theta, c.points_per_rev).signal
+    parts = ind.decompose_tsa(tsa, 30, c.n_shaft_orders)
+    assert v['fm0'] == pytest.approx(ind.fm0(tsa, 30), rel=1e-6)
+    assert v['residual_rms'] == pytest.approx(ind.rms(parts.residual), rel=1e-5)
+    assert v['residual_rms'] == pytest.approx(math.sqrt((0.2 ** 2 + 0.1 ** 2) / 2), rel=1e-5)
+    assert v['kurtosis'] == pytest.approx(ind.kurtosis(tone(amps)(theta)), rel=1e-6)
+    assert v['crest_factor'] == pytest.approx(ind.crest_factor(tone(amps)(theta)), rel=1e-6)
+
+
+def test_windows_follow_a_speed_change():
+    """The signal is locked to the shaft angle: after a change from 2000 to 1400 rpm the
+    windows still hold window_revs revolutions and the sideband amplitude is unchanged."""
+    c = config()
+    mon = Monitor(c, 0.0)
+    s = Stream(tone({30: 1.0, 31: 0.2}, noise=0.01))
+    before, _ = feed(mon, [s.next() for _ in range(50)])
+    after, _ = feed(mon, [s.next(rpm=1400.0) for _ in range(80)])
+    assert before[-1].speed_rpm == pytest.approx(2000.0, rel=1e-4)
+    assert after[-1].speed_rpm == pytest.approx(1400.0, rel=1e-4)
+    assert after[-1].t_s - after[-1].t_start_s == pytest.approx(10 * 60 / 1400.0, rel=1e-4)
+    assert after[-1].values['sideband_h1'] == pytest.approx(0.2, rel=0.05)
+    assert after[-1].values['rms'] == pytest.approx(before[-1].values['rms'], rel=1e-3)
+    assert sum(mon.counters.values()) == 0     # a speed change is not bad input
+    revs = [f.end_rev for f in after]
+    assert set(np.diff(revs)) == {c.update_revs}
+
+
+def test_one_update_per_update_revs_equals_the_sliding_window():
+    """Feeding the TSA once per update (update_revs 5) gives the same frames as updating
+    every revolution, at the same revolutions."""
+    out = {}
+    for hop in (1, 5):
+        mon = Monitor(config(update_revs=hop), 0.0)
+        s = Stream(tone({30: 1.0, 29: 0.05, 90: 0.3}, noise=0.2, seed=3), block=1000)
+        frames, _ = feed(mon, [s.next() for _ in range(160)])
+        out[hop] = {f.end_rev: f for f in frames}
+    common = sorted(set(out[1]) & set(out[5]))
+    assert len(common) >= 15
+    for r in common:
+        a, b = out[1][r].values, out[5][r].values
+        for k in a:
+            if k == 'na4':     # its run history holds every update: more of them at hop 1
+                continue
+            assert b[k] == pytest.approx(a[k], rel=1e-6, abs=1e-9), (r, k)
+
+
+# -- input checks --------------------------------------------------------------------------
+def _fresh():
+    mon = Monitor(config(), 0.0)
+    s = Stream(tone({30: 1.0, 31: 0.2}, noise=0.05))
+    frames, _ = feed(mon, [s.next() for _ in range(30)])
+    assert frames and sum(mon.counters.values()) == 0
+    return mon, s
+
+
+def _recovers(mon, s, n=40):
+    frames, _ = feed(mon, [s.next() for _ in range(n)])
+    assert frames, 'the windows did not recover'
+    return frames
+
+
+@pytest.mark.parametrize('kind', sorted(BAD_INPUT))
+def test_each_kind_of_bad_input_is_counted_and_the_windows_recover(kind):
+    mon, s = _fresh()
+    used = mon.accepted
+    if kind == 'layout':
+        labels, sizes, strides, off, data = s.next()
+        mon.on_message(['samples'], sizes[:1], strides[:1], off, data, 0, 0)
+        mon.on_message(labels, [sizes[0], 4], strides, off, data, 0, 0)
+    elif kind == 'missing_channel':
+        m = s.next()
+        mon.on_message(['samples', 'time_s,pinion_angle_rad,gear_y_accel_mps2'], *m[1:],
+                       0, 0)
+    elif kind == 'non_finite':
+        for bad in (math.nan, math.inf):
+            m = list(s.next())
+            m[4] = m[4].copy()
+            m[4][3 * 100 + 2] = bad
+            mon.on_message(*m, 0, 0)
+    elif kind == 'gap':
+        s.skip(512)
+        mon.on_message(*s.next(), 0, 0)
+    elif kind == 'out_of_order':      # B before A: B shows a gap, then A is late
+        older = s.next()
+        mon.on_message(*s.next(), 0, 0)
+        mon.on_message(*older, 0, 0)
+        assert mon.counters['gap'] == 1
+        mon.counters['gap'] = 0
+    elif kind == 'duplicate':
+        m = s.next()
+        mon.on_message(*m, 0, 0)
+        mon.on_message(*m, 0, 0)
+    elif kind == 'sample_rate':
+        s.fs = 25600.0
+        mon.on_message(*s.next(), 0, 0)
+    elif kind == 'angle':
+        m = list(s.next())
+        rows = m[4].reshape(-1, 3).copy()
+        rows[500:, 1] -= 1.0
+        mon.on_message(*message(rows), 0, 0)
+    expected = 2 if kind in ('layout', 'non_finite') else 1
+    assert mon.counters[kind] == expected, mon.counters
+    assert sum(mon.counters.values()) == expected
+    assert mon.last_bad.startswith(BAD_INPUT[kind])
+    assert mon.input_level(0.1)[0] == Level.WARN
+    if kind == 'non_finite':
+        assert mon.non_finite_samples == 2
+    frames = _recovers(mon, s)
+    assert mon.accepted > used
+    assert frames[-1].speed_rpm == pytest.approx(RPM, rel=1e-3)
+    if kind == 'sample_rate':
+        assert mon.checker.sample_rate_hz == pytest.approx(25600.0, rel=1e-5)
+    status = mon.statuses(0.1)[0]
+    assert dict(status.values)[f'bad input: {BAD_INPUT[kind]} (messages)'] == str(expected)
+    feed(mon, [s.next()], wall=6.0)
+    assert mon.input_level(6.0)[0] == Level.OK       # bad_input_hold_s (5 s) later
+
+
+def test_a_stream_that_restarts_with_an_earlier_clock_is_taken_after_three_blocks():
+    mon, s = _fresh()
+    s.n -= 20 * 1024                      # the publisher restarted 20 blocks back
+    feed(mon, [s.next() for _ in range(3)])
+    assert mon.counters['out_of_order'] == 3 and mon.checker.restarts == 1
+    _recovers(mon, s)
+
+
+def test_checker_distinguishes_a_late_message_from_a_duplicate():
+    ck = InputChecker()
+    s = Stream(tone({30: 1.0}))
+    blocks = [s.next()[4].reshape(-1, 3) for _ in range(4)]
+    for b in blocks[:3]:
+        assert ck.check(*b.T).accept
+    assert ck.check(*blocks[1].T).kinds == ('duplicate',)
+    late = blocks[2].copy()
+    late[:, 0] -= 300 / FS                 # overlaps the stream without repeating a block
+    assert ck.check(*late.T).kinds == ('out_of_order',)
+    assert ck.check(*blocks[3].T).accept
+
+
+def test_a_stopped_shaft_pauses_the_indicators():
+    mon, s = _fresh()
+    n = mon.updates
+    feed(mon, [s.next(rpm=10.0) for _ in range(20)])
+    assert mon.updates == n and 'paused' in mon.input_level(0.0)[1]
+    assert sum(mon.counters.values()) == 0
+    feed(mon, [s.next(rpm=RPM) for _ in range(40)])
+    assert mon.updates > n
+
+
+# -- alarms --------------------------------------------------------------------------------
+def _per_rev_stream(levels_rms):
+    """One message per revolution (1536 samples at 2000 rpm): a mesh tone whose RMS over
+    that revolution is exactly the given value."""
+    s = Stream(tone({30: 1.0}), block=1536)
+    return s, [s.next(signal=tone({30: math.sqrt(2) * r})) for r in levels_rms]
+
+
+def test_hold_time_at_its_boundary():
+    """hold 0.285 s = 9.5 revolutions at 2000 rpm: 10 updates at or above the limit span
+    0.27 s (not raised), 11 span 0.30 s (raised at the 11th)."""
+    c = only('rms', warn=1.0, error=5.0, hold=0.285, window_revs=1, update_revs=1)
+    mon = Monitor(c, 0.0)
+    _, msgs = _per_rev_stream([0.5] * 5 + [1.02] * 10 + [0.5] * 5 + [1.02] * 11 + [0.5])
+    out = []
+    for i, m in enumerate(msgs):
+        u = mon.on_message(*m, 0, 0)
+        out += [(i, tr) for tr in u.transitions]
+    raised = [(i, tr) for i, tr in out if tr.to_level == Level.WARN]
+    assert len(raised) == 1, out
+    i, tr = raised[0]
+    # the frame of revolution r comes with the message after it (16-sample margin)
+    assert i == 5 + 10 + 5 + 11
+    assert tr.reason == 'raise' and tr.limit == 1.0 and tr.value == pytest.approx(1.02)
+    first_above = T0 + (5 + 10 + 5 + 1) * 60 / RPM
+    assert tr.t - first_above == pytest.approx(10 * 60 / RPM, abs=1e-6)
+
+
+def test_hysteresis_at_its_boundary():
+    """warn 1.0, deadband 0.1: set at >= 1.0, kept down to 0.9, cleared below 0.9."""
+    c = only('rms', warn=1.0, error=5.0, deadband=0.1, hold=0.0, window_revs=1,
+             update_revs=1)
+    mon = Monitor(c, 0.0)
+    seq = [0.5, 0.5, 0.99, 1.01, 0.99, 0.91, 0.95, 0.91, 0.89, 0.95, 0.99, 1.01, 0.5]
+    _, msgs = _per_rev_stream(seq)
+    levels, trs = [], []
+    for m in msgs:
+        u = mon.on_message(*m, 0, 0)
+        trs += u.transitions
+        for f in u.frames:
+            levels.append((round(f.values['rms'], 3), mon.bank['rms'].level))
+    want = [(0.5, Level.OK), (0.99, Level.OK), (1.01, Level.WARN), (0.99, Level.WARN),
+            (0.91, Level.WARN), (0.95, Level.WARN), (0.91, Level.WARN), (0.89, Level.OK),
+            (0.95, Level.OK), (0.99, Level.OK), (1.01, Level.WARN)]
+    assert levels[-len(want):] == want
+    clear = [t for t in trs if t.reason == 'clear']
+    assert len(clear) == 1 and clear[0].limit == pytest.approx(0.9)
+
+
+def test_stale_on_the_wall_clock_and_recovery_to_the_held_level():
+    c = only('rms', warn=1.0, error=5.0, hold=0.0, window_revs=1, update_revs=1,
+             stale_after_s=2.0)
+    mon = Monitor(c, wall_now=100.0)
+    assert mon.tick(101.0, 1.0) == []
+    trs = mon.tick(102.5, 2.5)      # no input since the start
+    want = {('rms', Level.STALE), ('input', Level.STALE)}
+    assert {(t.name, t.to_level) for t in trs} == want
+    s, msgs = _per_rev_stream([1.5] * 6)
+    feed(mon, msgs, wall=103.0)
+    assert mon.bank['rms'].level == Level.WARN
+    assert mon.tick(104.9, 4.9) == []
+    trs = mon.tick(105.1, 5.1)      # 2.1 s after the last message
+    assert [(t.name, t.from_level, t.to_level) for t in trs] == [
+        ('rms', Level.WARN, Level.STALE), ('input', Level.OK, Level.STALE)]
+    assert trs[0].t == 5.1 and mon.tick(106.0, 6.0) == []     # once per change
+    # input again (the same level): input recovers at once, the check at its next value,
+    # to the level it held (a gap neither clears nor confirms an alarm)
+    _, trs = feed(mon, [s.next(signal=tone({30: math.sqrt(2) * 1.2}))], wall=106.1)
+    assert [(t.name, t.to_level) for t in trs] == [('input', Level.OK)]
+    _, trs = feed(mon, [s.next(signal=tone({30: math.sqrt(2) * 1.2})) for _ in range(3)],
+                  wall=106.2)
+    assert [(t.name, t.from_level, t.to_level, t.reason) for t in trs] == [
+        ('rms', Level.STALE, Level.WARN, 'recover')]
+
+
+def test_messages_that_arrive_but_are_unusable_are_an_input_error():
+    mon = Monitor(config(stale_after_s=1.0), 0.0)
+    s = Stream(tone({30: 1.0}))
+    for k in range(30):
+        m = s.next()
+        mon.on_message(['samples', 'time_s,pinion_angle_rad'], *m[1:], 0.05 * k, 0)
+    mon.tick(1.5, 0)
+    level, text = mon.input_level(1.5)
+    assert level == Level.ERROR and 'none was usable' in text
+
+
+def test_relative_limits_come_from_the_baseline_and_can_be_learned_again():
+    c = config(baseline_revs=20, **{'alarms.fm0.hold_s': 0.0})
+    mon = Monitor(c, 0.0)
+    s = Stream(tone({30: 1.0, 31: 0.01, 60: 0.3}, noise=0.05))
+    feed(mon, [s.next() for _ in range(60)])
+    alarm = mon.bank['fm0']
+    assert alarm.baseline.frozen and alarm.baseline.n_windows == 4
+    assert alarm.limit(Level.WARN) == pytest.approx(1.15 * alarm.baseline.median)
+    assert alarm.limit(Level.ERROR) == pytest.approx(1.3 * alarm.baseline.median)
+    mon.reset_baseline()
+    assert alarm.learning and not alarm.baseline.frozen
+    status = {s.check: s for s in mon.statuses(0.0)}['fm0']
+    assert 'learning' in dict(status.values)['baseline']
+    feed(mon, [s.next() for _ in range(40)])
+    assert alarm.baseline.frozen
+
+
+def test_reconfigure_keeps_levels_or_rebuilds():
+    c = only('rms', warn=1.0, error=5.0, window_revs=1, update_revs=1)
+    mon = Monitor(c, 0.0)
+    _, msgs = _per_rev_stream([1.5] * 4)
+    feed(mon, msgs)
+    assert mon.bank['rms'].level == Level.WARN
+    kind, trs = mon.reconfigure(only('rms', warn=1.2, error=5.0, window_revs=1,
+                                     update_revs=1), 0.0)
+    assert kind == 'updated' and trs == [] and mon.bank['rms'].level == Level.WARN
+    assert mon.bank['rms'].limit(Level.WARN) == 1.2
+    p = {f'alarms.{g}.mode': 'disabled' for g in MONITOR_ALARM_GROUPS}
+    off = MonitorConfig.from_params({**p, 'window_revs': 1, 'update_revs': 1})
+    kind, trs = mon.reconfigure(off, 0.0)
+    assert kind == 'updated' and [(t.name, t.to_level, t.reason) for t in trs] == [
+        ('rms', Level.OK, 'reconfigured')]
+    assert not mon.bank.alarms
+    kind, _ = mon.reconfigure(config(window_revs=8), 0.0)
+    assert kind == 'rebuilt' and len(mon.bank.alarms) == len(mon.names)
+
+
+def test_the_raw_buffer_stays_within_a_window_and_an_update():
+    c = config()
+    eng = WindowEngine(c)
+    s = Stream(tone({30: 1.0}, noise=0.1))
+    per_rev = FS * 60 / RPM
+    sizes = []
+    for _ in range(400):
+        t, a, x = s.next()[4].reshape(-1, 3).T
+        eng.push(t, a, x)
+        sizes.append(eng._n_raw)
+    assert max(sizes[100:]) <= (c.window_revs + c.update_revs + 2) * per_rev + 2048
