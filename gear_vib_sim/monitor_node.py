@@ -52,7 +52,7 @@ from typing import Any  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.event_handler import PublisherEventCallbacks  # noqa: E402
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension  # noqa: E402
@@ -63,6 +63,7 @@ from .alarms import Level, Transition  # noqa: E402
 from .monitor import (check_param, Frame, indicator_unit, Monitor,  # noqa: E402
                       MONITOR_PARAMS, MonitorConfig)
 from .params import ALL_SPECS, ParameterError  # noqa: E402
+from .node_main import run_node  # noqa: E402
 from .ros_params import coerce_integers, descriptor, result  # noqa: E402
 
 __all__ = ['MonitorNode', 'MonitorView', 'main', 'pin_blas_threads', 'spin_batched']
@@ -449,30 +450,8 @@ def spin_batched(executor: SingleThreadedExecutor, context, period: float = WAKE
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run gear_vib_sim monitor`` and ``gear-vib monitor``."""
     pin_blas_threads()
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = MonitorNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        spin_batched(executor, node.context)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ParameterError as err:
-        print(f'monitor: invalid parameter {err.name}: {err.reason}', file=sys.stderr)
-        code = 2
-    except Exception as err:  # noqa: BLE001 - an invalid start-up parameter from rclpy
-        if type(err).__name__.startswith(('InvalidParameter', 'ParameterImmutable')):
-            print(f'monitor: {err}', file=sys.stderr)
-            code = 2
-        else:
-            raise
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node('monitor', MonitorNode, args,
+                    lambda executor, node: spin_batched(executor, node.context))
 
 
 if __name__ == '__main__':

@@ -1,13 +1,13 @@
 """Indicator report of one channel of a recording (what ``gear-vib indicators`` prints).
 
 Time-domain RMS, kurtosis and crest factor (paper Eqs. 23-24) of the raw signal; from the
-time-synchronous average over whole pinion revolutions (resampled from the
-``pinion_angle`` channel): the mesh-harmonic and sideband amplitudes (exact shaft-order
-bins; the band-limited chirp-z TSA of :mod:`gear_vib_sim.order_spectrum` at constant
-speed, the spline TSA otherwise), the residual (TSA minus regular: shaft orders 1-2 and the mesh harmonics) with its
-RMS and kurtosis, FM0, FM4 (on the difference signal), SER; and, when a healthy baseline
-recording of the same operating point is given, the paper's "Method 2" residual (cracked
-minus healthy) with its RMS and kurtosis.
+time-synchronous average over whole pinion revolutions (angle from the ``pinion_angle``
+channel; the band-limited chirp-z TSA of :mod:`gear_vib_sim.order_spectrum` at constant
+speed, the spline TSA otherwise): the mesh-harmonic and sideband amplitudes (exact
+shaft-order bins), the residual (TSA minus regular: shaft orders 1-2 and the mesh
+harmonics) with its RMS and kurtosis, FM0, FM4 (on the difference signal) and SER; and,
+with a healthy baseline recording of the same operating point, the paper's "Method 2"
+residual (cracked minus healthy) with its RMS and kurtosis.
 
 Pure module: no ROS import.
 """

@@ -35,8 +35,6 @@ from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor  
 from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
-import rclpy  # noqa: E402
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile  # noqa: E402
@@ -47,6 +45,7 @@ from . import channel_layout as layout  # noqa: E402
 from .crack_growth import CrackGrowth  # noqa: E402
 from .dynamics import CHANNEL_UNITS, CHANNELS, Simulator  # noqa: E402
 from .params import SIMULATOR_SPECS, SPECS, ParameterError  # noqa: E402
+from .node_main import run_node  # noqa: E402
 from .realtime import Pacer  # noqa: E402
 from .ros_params import (changes_of, check_changes, coerce_integers,  # noqa: E402
                          declare_specs, result)
@@ -281,30 +280,7 @@ def _worker_ready() -> bool:
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run gear_vib_sim simulator`` and ``gear-vib simulator``."""
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = SimulatorNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ParameterError as err:
-        print(f'simulator: invalid parameter {err.name}: {err.reason}', file=sys.stderr)
-        code = 2
-    except Exception as err:  # noqa: BLE001 - an invalid start-up parameter from rclpy
-        if type(err).__name__.startswith(('InvalidParameter', 'ParameterImmutable')):
-            print(f'simulator: {err}', file=sys.stderr)
-            code = 2
-        else:
-            raise
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node('simulator', SimulatorNode, args)
 
 
 if __name__ == '__main__':

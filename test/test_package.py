@@ -7,7 +7,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / 'gear_vib_sim'
 ROS_MODULES = {'rclpy', 'std_msgs', 'std_srvs', 'sensor_msgs', 'diagnostic_msgs', 'rcl_interfaces',
                'geometry_msgs', 'builtin_interfaces', 'launch', 'launch_ros'}
-ROS_FILES = {'ros_params.py'}
+ROS_FILES = {'ros_params.py', 'node_main.py'}
 
 
 def imports_of(path: Path) -> set[str]:
