@@ -271,6 +271,10 @@ class SimulatorNode(Node):
 
 def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:  # builds are background work: publishing gets the CPU first
+        os.nice(10)
+    except OSError:
+        pass
 
 
 def _worker_ready() -> bool:
