@@ -310,9 +310,17 @@ def check_value(name: str, value: Any) -> Any:
         raise ParameterError(name, 'no such parameter')
     spec = ALL_SPECS[name]
     kind = spec.kind
+    if kind is str:
+        if not isinstance(value, str):
+            raise ParameterError(name, f'must be a string, got {value!r}')
+        return value
     if kind is list:
-        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
-            raise ParameterError(name, f'must be a list of strings, got {value!r}')
+        item = type(spec.default[0]) if spec.default else str
+        ok = isinstance(value, (list, tuple)) and all(
+            isinstance(v, item) and not isinstance(v, bool) for v in value)
+        if not ok:
+            what = 'integers' if item is int else 'strings'
+            raise ParameterError(name, f'must be a list of {what}, got {value!r}')
         return list(value)
     if kind is bool:
         if not isinstance(value, bool):

@@ -98,3 +98,17 @@ def test_simulator_config_file_holds_the_node_defaults():
             name].kind, name
     assert load_params_file(path, 'simulator') == data
     assert load_params_file(path, 'monitor') == {}
+
+
+def test_string_and_list_parameters_of_the_nodes_parse_and_load(tmp_path):
+    """Every node's parameter file reads through the same contract as the model's."""
+    from gear_vib_sim.params import ALL_SPECS
+    monitor = CONFIG.parent / 'monitor.yaml'
+    values = load_params_file(monitor, 'monitor')
+    assert values and all(name in ALL_SPECS for name in values)
+    assert parse_override('channel:=pinion_x_accel') == ('channel', 'pinion_x_accel')
+    assert parse_override('harmonics:=[1, 3]') == ('harmonics', [1, 3])
+    assert parse_override("channels:=['gear_y_accel']") == ('channels', ['gear_y_accel'])
+    for text in ('channel:=3', 'harmonics:=[1.5]', 'harmonics:=[true]', "channels:=[1]"):
+        with pytest.raises(ParameterError):
+            parse_override(text)
