@@ -20,7 +20,7 @@ def shaft_signal(rpm, seconds, lines, phase0=0.3):
     return x, angle
 
 
-def test_equals_the_exact_average_at_an_integer_number_of_samples_per_revolution():
+def test_shaft_locked_content_equals_the_exact_average_at_integer_samples_per_rev():
     rng = np.random.default_rng(3)
     x = rng.normal(size=1536 * 12)
     angle = 2 * math.pi * np.arange(x.size) / 1536
