@@ -7,6 +7,7 @@
     channels: ['pinion_x_accel', 'pinion_y_accel', 'gear_x_accel', 'gear_y_accel', 'pinion_x_disp', 'pinion_y_disp', 'gear_x_disp', 'gear_y_disp']  # -
     reliable: false  # -
     real_time_factor: 1.0  # 1
+    produce_ahead_s: 0.1  # s
     fault_state_period_s: 1.0  # s
     crack_growth_rate_mps: 0.0  # m/s
     crack_depth_growth_rate_mps: 0.0  # m/s

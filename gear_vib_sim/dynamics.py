@@ -388,12 +388,13 @@ class PeriodicModel:
         self._build_propagators()
         self._build_sides()
         self.coef = None
-        self.table = self.rows_h = self.table_transient = None
+        self.table = self.rows_h = self.transient_basis = None
         if self.phase_offset is not None:
             self._build_sample_tables_exact()
         else:
             self._build_hermite_tables()
         self._build_filter(float(anti_alias_cutoff_hz))
+        del self._psi_h                      # (K + 1, 12, 12): not worth shipping around
 
     # -- grid ------------------------------------------------------------------------
     def _build_grid(self, h_max: float, phase_offset: float | None) -> None:
@@ -468,6 +469,7 @@ class PeriodicModel:
                 loc[i] = phi14[i - 1, :NX, :NX] @ loc[i - 1]
         self.loc = loc
         self.blk = np.array(blk).reshape(-1, NX, NX)
+        self._psi_h = psi[:, :NX, :NX]       # for the transient bases; dropped after init
 
     def _build_sides(self) -> None:
         """One-sided mesh terms at the ends of each interval and the mesh force there."""
@@ -478,6 +480,18 @@ class PeriodicModel:
         self.force_l = np.einsum('kj,kj->k', self.nrow_l, self.z[:-1])
         self.force_r = np.einsum('kj,kj->k', self.nrow_r, self.z[1:])
         self.min_force = float(min(self.force_l.min(), self.force_r.min()))
+        # mesh force at both ends of every interval per unit deviation at node 0: a
+        # revolution's transient keeps the teeth in contact iff force + basis @ e >= 0
+        self.force_basis = np.concatenate([
+            np.einsum('kj,kjl->kl', self.nrow_l[:, :NX], self._psi_h[:-1]),
+            np.einsum('kj,kjl->kl', self.nrow_r[:, :NX], self._psi_h[1:])])
+        self._force_both = np.concatenate([self.force_l, self.force_r])
+
+    def transient_keeps_contact(self, e: np.ndarray) -> bool:
+        """True if the trajectory with deviation e (12,) from the periodic orbit at the
+        start of a revolution keeps a non-negative mesh force at every grid node of it
+        (the linear time-varying model, Eq. 21 with N = k delta + c delta', holds)."""
+        return float(np.min(self._force_both + self.force_basis @ e)) >= 0.0
 
     def transient_nodes(self, e: np.ndarray, i0: int) -> np.ndarray:
         """Homogeneous deviations at nodes i0..K from deviation e at node i0 (K-i0+1, 12)."""
@@ -542,6 +556,11 @@ class PeriodicModel:
         c = _channel_rows(dyn, self.channels, a, terms)         # (P, n_ch, NZ)
         self.table = np.ascontiguousarray(np.einsum('pcj,pj->cp', c, self.z[idx]))
         self.rows_h = np.ascontiguousarray(c[..., :NX].transpose(1, 2, 0))     # (n_ch, 12, P)
+        # the samples of a revolution per unit deviation at its start (n_ch, P, 12): a
+        # transient revolution is the table plus transient_basis @ e (homogeneous part of
+        # Eq. 21: deviation at sample j = Psi(node of j <- node 0) e)
+        self.transient_basis = np.ascontiguousarray(
+            np.einsum('cjp,pjk->cpk', self.rows_h, self._psi_h[idx]))
 
     def sample_tables(self, phase_offset: float) -> np.ndarray | None:
         """Periodic channel table (n_ch, P) for samples at phase_offset + j dphi, or None
@@ -1002,14 +1021,17 @@ class Prepared:
 @dataclass
 class _Block:
     """Samples [n0, n1) of revolution m computed at once (a transient or contact loss):
-    channel data (n_ch, n1 - n0), the trajectory, the deviation at the next revolution."""
+    channel data (n_ch, n1 - n0), the trajectory (or its start z0 at phi0, to build it
+    when a state inside the block is asked for), the deviation at the next revolution."""
 
     n0: int
     n1: int
     m: int
     data: np.ndarray
-    track: _Track
+    track: _Track | None      # None: not needed yet (built from z0, phi0 on demand)
     e_next: np.ndarray
+    z0: np.ndarray | None = None
+    phi0: float = 0.0
 
 
 class Simulator:
@@ -1105,6 +1127,24 @@ class Simulator:
         model = call(build_model, values, self._state_ch, self.sample_rate, offset, self._steps,
                      self._options)
         return Prepared(values, base, checked, model)
+
+    @property
+    def needs_realign(self) -> bool:
+        """True when a revolution holds a whole number of samples but the model's grid is
+        not on them (after a speed change: the samples' phase offset was not known when it
+        was built).  :meth:`prepare_realign` builds the same operating point on the sample
+        grid (exact sample tables, cheap transients)."""
+        return self._model.samples_per_rev is not None and not self._aligned
+
+    def prepare_realign(self, build: Callable | None = None) -> Prepared:
+        """The current operating point rebuilt with its grid on the samples (see
+        :attr:`needs_realign`); apply it like any :class:`Prepared`.  The physics is the
+        same, so the switch leaves only a numerical transient (~1e-6 of the signal)."""
+        values = dict(self._values)
+        call = build or (lambda fn, *args: fn(*args))
+        model = call(build_model, values, self._state_ch, self.sample_rate, self._offset,
+                     self._steps, self._options)
+        return Prepared(values, values, {}, model)
 
     def apply(self, prepared: Prepared) -> None:
         """Switch to a prepared operating point at the next sample (cheap).  The state is
@@ -1268,6 +1308,15 @@ class Simulator:
         model = self._model
         n1 = self._rev_end(m)
         idx = np.arange(n0, n1)
+        if phi0 == 0.0 and self._aligned and model.transient_basis is not None:
+            # a whole revolution on the sample grid: table + basis @ e, no propagation
+            # (the cost of a transient revolution: one small matrix-vector product)
+            e = z0[:NX] - model.z[0, :NX]
+            if model.transient_keeps_contact(e):
+                jj = (self._j_a + idx - self._n_a) % model.samples_per_rev
+                data = self._table[:, jj] + (model.transient_basis @ e)[:, jj]
+                self._block = _Block(n0, n1, m, data, None, model.monodromy @ e, z0, phi0)
+                return
         phase = self._phase(idx) if len(idx) else np.zeros(0)
         res = _linear_track(model, z0, phi0)
         point = True                # data are point samples of the whole trajectory
@@ -1297,7 +1346,7 @@ class Simulator:
             else:
                 data[rows] += (model.filtered(phase)
                                - model.hermite(phase, None, model._coef_sensor))
-        self._block = _Block(n0, n1, m, data, track, e_next)
+        self._block = _Block(n0, n1, m, data, track, e_next, z0, phi0)
 
     def _restart(self, z: np.ndarray) -> None:
         """Continue from state z (13,) at the next sample: the rest of this revolution is
@@ -1313,6 +1362,10 @@ class Simulator:
         phase = float(self._phase(k))
         b = self._block
         if b is not None and b.n0 <= k < b.n1:
+            if b.track is None:
+                res = _linear_track(self._model, b.z0, b.phi0)
+                b.track = (res[0] if res is not None
+                           else _nonlinear_track(self._model, b.z0, b.phi0))
             return b.track.state(self._model, phase)
         return self._model.state_at(phase)
 

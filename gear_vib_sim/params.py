@@ -191,6 +191,10 @@ _SIMULATOR = [
     _s('real_time_factor', 1.0, '1', 'Simulated seconds per wall-clock second (1: paced '
        'to the wall clock; larger: faster, e.g. to record a data set).', 0.01, 1.0e4,
        group='simulator'),
+    _s('produce_ahead_s', 0.1, 's', 'Wall-clock time by which messages are computed '
+       'ahead of their publication (in a thread of their own), so that an expensive step '
+       '(a model switch, a contact-loss revolution) delays no message; a change takes '
+       'effect this much later.', 0.0, 2.0, group='simulator'),
     _s('fault_state_period_s', 1.0, 's', 'Wall-clock period of fault_state messages '
        '(also sent on every change).', 0.05, 3600.0, group='simulator'),
     _s('crack_growth_rate_mps', 0.0, 'm/s', 'Crack growth along the width: crack_length_m '

@@ -1,9 +1,10 @@
 """Pacing a sample stream against the wall clock.
 
 A :class:`Pacer` says how many samples should have been produced by a given wall-clock
-instant, for a sample rate and a real-time factor (simulated seconds per wall second).
+instant (and :meth:`Pacer.due_at` when a count falls due), for a sample rate and a real-time factor (simulated seconds per wall second).
 The count is exact over any run length (no drift: it is computed from the start, not
 accumulated), and changing the real-time factor keeps what was already produced.
+:class:`Lateness` records how late each message went out against its due time.
 
 Pure module: no ROS import.
 """
@@ -12,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ['Pacer']
+__all__ = ['Pacer', 'Lateness']
 
 
 @dataclass
@@ -28,8 +29,48 @@ class Pacer:
         return self.samples_at_start + int(
             math.floor(elapsed * self.real_time_factor * self.sample_rate + 1e-9))
 
+    def due_at(self, samples: int) -> float:
+        """Wall-clock instant at which ``samples`` samples are due (inverse of :meth:`due`)."""
+        return self.wall_start + ((samples - self.samples_at_start)
+                                  / (self.real_time_factor * self.sample_rate))
+
     def retime(self, real_time_factor: float, wall_now: float, produced: int) -> None:
         """Change the factor from ``wall_now`` on, continuing from ``produced`` samples."""
         self.wall_start = wall_now
         self.samples_at_start = produced
         self.real_time_factor = real_time_factor
+
+
+class Lateness:
+    """Running record of how late messages went out against their due time.
+
+    ``add(late_s, limit_s)`` per message; :attr:`over_limit` counts those later than the
+    limit given with them (e.g. one publish period), :attr:`max_s` is the largest, and
+    :meth:`percentile` reads the last ``keep`` messages.
+    """
+
+    def __init__(self, keep: int = 20000) -> None:
+        self._recent: list[float] = []
+        self._keep = keep
+        self.count = 0
+        self.over_limit = 0
+        self.max_s = 0.0
+
+    def add(self, late_s: float, limit_s: float = math.inf) -> None:
+        self.count += 1
+        self.max_s = max(self.max_s, late_s)
+        self.over_limit += late_s > limit_s
+        self._recent.append(late_s)
+        if len(self._recent) > 2 * self._keep:
+            del self._recent[:-self._keep]
+
+    def percentile(self, q: float) -> float:
+        """q-th percentile (0..100) of the recent lateness, s (nan if none), linear
+        interpolation between order statistics (numpy's default)."""
+        if not self._recent:
+            return math.nan
+        vals = sorted(self._recent[-self._keep:])
+        pos = q / 100.0 * (len(vals) - 1)
+        lo = int(math.floor(pos))
+        hi = min(lo + 1, len(vals) - 1)
+        return vals[lo] + (vals[hi] - vals[lo]) * (pos - lo)

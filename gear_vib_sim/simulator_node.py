@@ -12,10 +12,14 @@ Runs :class:`gear_vib_sim.dynamics.Simulator` against the wall clock and publish
   (crack size, cracked tooth, speed, load) every ``fault_state_period_s`` and on every
   change; reliable, transient-local, so a late subscriber gets the current state.
 
-Parameter changes are validated in the on-set callback (rejected with a reason naming the
-parameter, nothing changes); accepted model changes are prepared (stiffness and
-propagators) in a worker thread and switched in between two messages, so publishing never
-waits for them.  No physics here: this file only moves parameters in and messages out.
+Three places do the work: the timer (executor thread) publishes each computed message
+when it falls due and nothing else; a producer thread computes the messages
+``produce_ahead_s`` ahead and switches in prepared model changes between two of them; a
+worker process builds the model of an accepted change (stiffness and propagators, 0.3-1 s)
+so that it does not hold the interpreter lock.  Parameter changes are validated in the
+on-set callback (rejected with a reason naming the parameter, nothing changes).  The
+publisher's own lateness record is logged at shutdown (``timing: ...``).  No physics here:
+this file only moves parameters in and messages out.
 """
 from __future__ import annotations
 
@@ -26,6 +30,7 @@ import os
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
 import array  # noqa: E402
+import collections  # noqa: E402
 import multiprocessing  # noqa: E402
 import signal  # noqa: E402
 import sys  # noqa: E402
@@ -46,7 +51,7 @@ from .crack_growth import CrackGrowth  # noqa: E402
 from .dynamics import CHANNEL_UNITS, CHANNELS, Simulator  # noqa: E402
 from .params import SIMULATOR_SPECS, SPECS, ParameterError  # noqa: E402
 from .node_main import run_node  # noqa: E402
-from .realtime import Pacer  # noqa: E402
+from .realtime import Lateness, Pacer  # noqa: E402
 from .ros_params import (changes_of, check_changes, coerce_integers,  # noqa: E402
                          declare_specs, result)
 from .validation import check_channels, check_consistency  # noqa: E402
@@ -58,7 +63,8 @@ FAULT_STATE_FIELDS = ('time_s', 'crack_length_m', 'crack_depth_m', 'crack_depth_
                       'pinion_speed_rpm', 'load_torque_nm', 'face_width_m', 'pinion_teeth',
                       'gear_teeth')
 ALWAYS = ('time_s', layout.SHAFT)
-MAX_MESSAGES_PER_TICK = 25
+MAX_MESSAGES_PER_TICK = 25        # computed per producer wake-up (then a switch check)
+MAX_AHEAD_MESSAGES = 50           # computed ahead at most, whatever produce_ahead_s says
 
 
 def array_message(labels: list[str], rows) -> Float64MultiArray:
@@ -110,10 +116,18 @@ class SimulatorNode(Node):
         self._pending: dict[str, Any] = {}
         self._future: Future | None = None
         self._in_flight: dict[str, Any] = {}
+        self._realign_of = None
 
         self._ros_t0 = self.get_clock().now().nanoseconds * 1e-9
-        self._produced = 0
+        # messages are computed ahead by the producer thread into _ready (n_end, message,
+        # fault values if the model changed at its first sample) and published when due
+        self._ready_q: collections.deque = collections.deque()
+        self._produced = 0                 # samples computed (producer thread)
+        self._published = 0                # samples published (timer)
+        self._fault_next: dict | None = None
+        self._fault_values = dict(self._model_values)    # in effect at the published end
         self.messages_published = 0
+        self.lateness = Lateness()         # publish time minus due time, per message
         self.add_pre_set_parameters_callback(coerce_integers)
         self.add_on_set_parameters_callback(self._on_set)
         self.add_post_set_parameters_callback(self._post_set)
@@ -124,15 +138,33 @@ class SimulatorNode(Node):
         # the clock starts now, not when the model build began: no burst of late messages
         self._pacer = Pacer(self._sim.sample_rate, run['real_time_factor'], time.monotonic())
         self._publish_fault_state()
+        self._produce()
+        self._stop = threading.Event()
+        self._producer = threading.Thread(target=self._produce_loop, name='produce',
+                                          daemon=True)
+        self._producer.start()
         self.get_logger().info(
             f'publishing {len(self._channels) + len(ALWAYS)} channels at '
             f'{self._sim.sample_rate:g} Hz, {self._samples_per_message()} samples per message '
             f'on {self._pub.topic_name}')
-        self._tick()
 
     # -- timing -------------------------------------------------------------------------
     def _samples_per_message(self) -> int:
         return max(1, round(self._values['publish_period_s'] * self._sim.sample_rate))
+
+    def _message_wall_s(self) -> float:
+        """Wall-clock duration of one message (the publish period at this real-time
+        factor): a message later than this is a period late."""
+        return self._values['publish_period_s'] / self._values['real_time_factor']
+
+    def timing_summary(self) -> str:
+        """One line: messages published and how late they went out against their due
+        time (logged at shutdown; the bench reads it)."""
+        lat, per = self.lateness, self._message_wall_s()
+        return (f'timing: {lat.count} messages; publish lateness median '
+                f'{lat.percentile(50) * 1e3:.2f} ms, p99 {lat.percentile(99) * 1e3:.2f} ms, '
+                f'max {lat.max_s * 1e3:.2f} ms; later than one period ({per * 1e3:g} ms): '
+                f'{lat.over_limit}')
 
     def _tick_period(self) -> float:
         """Wall-clock timer period: a quarter of a message's wall duration (a message goes
@@ -141,24 +173,60 @@ class SimulatorNode(Node):
         return min(max(period, 0.002), 0.02)
 
     def _tick(self) -> None:
+        """Timer (executor thread): publish the computed messages that are due."""
+        with self._lock:
+            due = self._pacer.due(time.monotonic())
+        q = self._ready_q
+        while q and q[0][0] <= due:
+            n_end, msg, fault = q.popleft()
+            self._pub.publish(msg)
+            self.messages_published += 1
+            self._published = n_end
+            with self._lock:
+                late = time.monotonic() - self._pacer.due_at(n_end)
+            self.lateness.add(late, self._message_wall_s())
+            if fault is not None:         # the change is in the signal from this message on
+                self._fault_values = fault
+                self._publish_fault_state(n_end - msg.layout.dim[0].size)
+            self._grow_crack()
+
+    # -- the producer thread -----------------------------------------------------------------
+    def _produce_period(self) -> float:
+        """Producer wake-up period: a quarter of the time computed ahead (it never runs
+        dry between two wake-ups), at least the timer's, at most 50 ms."""
+        ahead = self._values['produce_ahead_s']
+        return min(max(self._tick_period(), ahead / 4), 0.05)
+
+    def _produce_loop(self) -> None:
+        while not self._stop.wait(self._produce_period()):
+            try:
+                self._produce()
+            except Exception as err:  # noqa: BLE001 - keep publishing what can be
+                self.get_logger().error(f'producing samples failed: {err!r}')
+
+    def _produce(self) -> None:
+        """Compute the messages due within produce_ahead_s (at most MAX_AHEAD_MESSAGES
+        ahead); switch in a prepared model change between two of them."""
         self._switch_if_prepared()
         self._submit()
-        due = self._pacer.due(time.monotonic())
         spm = self._samples_per_message()
-        sent = 0
-        while self._produced + spm <= due and sent < MAX_MESSAGES_PER_TICK:
-            self._publish_block(self._sim.step(spm))
+        v = self._values
+        with self._lock:
+            now = time.monotonic()
+            due = self._pacer.due(now)
+            ahead = self._pacer.due(now + v['produce_ahead_s']) - due
+        target = due + min(ahead, MAX_AHEAD_MESSAGES * spm)
+        made = 0
+        while self._produced + spm <= max(target, due) and made < MAX_MESSAGES_PER_TICK:
+            block = self._sim.step(spm)
+            names = list(ALWAYS) + self._channels
+            labels, rows = layout.encode(block, CHANNEL_UNITS, names)
+            rows[:, 0] += self._ros_t0
+            fault, self._fault_next = self._fault_next, None
             self._produced += spm
-            sent += 1
-            self._grow_crack()
+            self._ready_q.append((self._produced, array_message(labels, rows), fault))
+            made += 1
             self._switch_if_prepared()
-
-    def _publish_block(self, block: dict) -> None:
-        names = list(ALWAYS) + self._channels
-        labels, rows = layout.encode(block, CHANNEL_UNITS, names)
-        rows[:, 0] += self._ros_t0
-        self._pub.publish(array_message(labels, rows))
-        self.messages_published += 1
 
     # -- parameters ---------------------------------------------------------------------
     def _on_set(self, parameters) -> Any:
@@ -185,7 +253,9 @@ class SimulatorNode(Node):
         if 'channels' in run:
             self._channels = list(run['channels'])
         if 'real_time_factor' in run:
-            self._pacer.retime(run['real_time_factor'], time.monotonic(), self._produced)
+            with self._lock:
+                self._pacer.retime(run['real_time_factor'], time.monotonic(),
+                                   self._published)
         if {'real_time_factor', 'publish_period_s'} & set(run):
             self._timer.timer_period_ns = int(self._tick_period() * 1e9)
         if 'fault_state_period_s' in run:
@@ -194,18 +264,25 @@ class SimulatorNode(Node):
             self._growth = CrackGrowth(self._values['crack_growth_rate_mps'],
                                        self._values['crack_depth_growth_rate_mps'])
             # grow from now on (no catch-up of the time the growth was off)
-            self._next_growth = self._sim.time_s + self._values['crack_growth_step_s']
+            self._next_growth = self._published_s() + self._values['crack_growth_step_s']
         if model:  # prepared from the next tick on: changes set one by one coalesce
             with self._lock:
                 self._pending.update(model)
 
     def _submit(self) -> None:
         with self._lock:
-            if self._future is not None or not self._pending:
+            if self._future is not None:
                 return
-            self._in_flight, self._pending = self._pending, {}
-            self._future = self._pool.submit(self._sim.prepare, dict(self._in_flight),
-                                             self._remote)
+            if self._pending:
+                self._in_flight, self._pending = self._pending, {}
+                self._future = self._pool.submit(self._sim.prepare, dict(self._in_flight),
+                                                 self._remote)
+            elif self._sim.needs_realign and self._sim.model is not self._realign_of:
+                # after a speed change: rebuild the grid on the samples (same physics;
+                # exact sample tables and cheap transients again), once per model
+                self._realign_of = self._sim.model
+                self._in_flight = {}
+                self._future = self._pool.submit(self._sim.prepare_realign, self._remote)
 
     def _remote(self, fn, *args):
         """Run fn(*args) in the worker process (falls back to here if it died)."""
@@ -225,17 +302,28 @@ class SimulatorNode(Node):
             self._future = None
             changes, self._in_flight = self._in_flight, {}
         try:
-            self._sim.apply(future.result())
+            prepared = future.result()
+            if not changes:            # a realignment: dropped if a change came first
+                if prepared.base == self._sim.params:
+                    self._sim.apply(prepared)
+                    self.get_logger().debug('grid realigned on the samples')
+                self._submit()
+                return
+            self._sim.apply(prepared)
             self._model_values.update(changes)
+            self._fault_next = dict(self._model_values)  # sent with the next message
             self.get_logger().info('applied ' + ', '.join(f'{k}={v!r}' for k, v in
                                                           sorted(changes.items())))
         except ParameterError as err:  # validated already; should not happen
             self.get_logger().error(f'could not apply {changes}: {err}')
-        self._publish_fault_state()
         self._submit()
 
+    def _published_s(self) -> float:
+        """Simulated time of the next sample to publish, s."""
+        return self._published / self._sim.sample_rate
+
     def _grow_crack(self) -> None:
-        if not self._growth.active or self._sim.time_s < self._next_growth:
+        if not self._growth.active or self._published_s() < self._next_growth:
             return
         step = self._values['crack_growth_step_s']
         self._next_growth += step
@@ -249,10 +337,13 @@ class SimulatorNode(Node):
                     self._growth = CrackGrowth()
 
     # -- fault state --------------------------------------------------------------------
-    def _publish_fault_state(self) -> None:
-        v = self._model_values
+    def _publish_fault_state(self, at_sample: int | None = None) -> None:
+        """The fault state in effect at the published end of the stream (or from sample
+        ``at_sample`` on, when a change reaches it)."""
+        v = self._fault_values
+        n = self._published if at_sample is None else at_sample
         row = {
-            'time_s': self._ros_t0 + self._sim.time_s,
+            'time_s': self._ros_t0 + n / self._sim.sample_rate,
             'crack_through_width': float(v['crack_length_m'] >= v['face_width_m']),
             **{k: float(v[k]) for k in FAULT_STATE_FIELDS if k in v},
         }
@@ -260,6 +351,11 @@ class SimulatorNode(Node):
         self._fault_pub.publish(array_message(list(FAULT_STATE_FIELDS), rows))
 
     def destroy_node(self) -> None:
+        if hasattr(self, '_stop'):
+            self._stop.set()
+            self._producer.join(timeout=5.0)
+        if self.lateness.count:
+            self.get_logger().info(self.timing_summary())
         self._pool.shutdown(wait=False, cancel_futures=True)
         # end the build worker now (a build in progress is of no use any more); a
         # non-waiting shutdown leaves the pool's exit hook writing to a closed pipe

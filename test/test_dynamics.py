@@ -195,6 +195,81 @@ def test_accuracy_against_dop853(values):
     assert err < 1e-4, err                                 # requirement: 1 %
 
 
+STEP = dict(LARGEST, load_torque_nm=90.0)    # a crack and a load step: a large transient
+
+
+def test_transient_after_a_change_against_dop853():
+    """A crack and load change mid-revolution, then three revolutions of transient: the
+    rest of the first revolution is propagated from the state, the following ones come
+    from the per-revolution transient basis (table + basis @ e); both must match
+    solve_ivp."""
+    sim = Simulator(RAW, ['pinion_y_accel'])
+    sim.step(1000)
+    sim.update(STEP)
+    x0 = sim.state
+    phase0 = float(sim._phase(sim.samples))
+    out = sim.step(3 * P)
+    assert sim._block is not None and sim._block.track is None    # the basis path ran
+    ref, _ = _ref_accel(sim, x0, phase0, out['time_s'])
+    # the transient must be visible, or this test would not test it
+    quasi = Simulator(dict(RAW, **STEP), ['pinion_y_accel'])
+    quasi.step(1000)
+    steady = quasi.step(3 * P)['pinion_y_accel']
+    assert _rel_rms_error(steady, ref) > 1e-3
+    err = _rel_rms_error(out['pinion_y_accel'], ref)
+    assert err < 1e-4, err
+
+
+def test_state_inside_a_transient_revolution_against_dop853():
+    """A second change while a transient revolution is playing: the state there is
+    rebuilt from the revolution's start on demand and must be the exact one."""
+    sim = Simulator(RAW, ['pinion_y_accel'])
+    sim.step(1000)
+    sim.update(STEP)
+    sim.step(P + 300)                       # inside the next (basis) revolution
+    assert sim._block.track is None
+    x_mid = sim.state
+    sim2 = Simulator(RAW, ['pinion_y_accel'])
+    sim2.step(1000)
+    sim2.update(STEP)
+    x0 = sim2.state
+    phase0 = float(sim2._phase(sim2.samples))
+    times = np.arange(P + 301) / FS
+    states, _ = solve_reference(sim2.model.dyn, x0, phase0, times)
+    dev = np.abs(states[P + 300] - states[0])
+    assert np.max(dev / (np.abs(states).max(axis=0) + 1e-30)) > 1e-3   # it moved
+    err = np.abs(x_mid - states[P + 300]) / (np.abs(states).max(axis=0) + 1e-30)
+    # 1e-5 of the largest value (the rotations' slow drift under the speed controller:
+    # the same as on the propagated path); the outputs need 1e-2
+    assert np.max(err) < 1e-4, np.max(err)
+
+
+def test_realign_after_a_speed_change():
+    """Back at a speed with whole samples per revolution after a speed change, the grid
+    is not on the samples; realigning rebuilds it there without changing the signal
+    beyond the numerical error, and transients take the basis path again."""
+    sim = Simulator(RAW, ['pinion_y_accel'])
+    sim.step(1000)
+    assert not sim.needs_realign
+    sim.update({'pinion_speed_rpm': 2137.0})
+    sim.step(P)
+    assert not sim.needs_realign               # 2137 rpm: no whole number per revolution
+    sim.update({'pinion_speed_rpm': 2000.0})
+    sim.step(3 * int(FS))                      # the speed settles
+    assert sim.needs_realign
+    x0 = sim.state
+    phase0 = float(sim._phase(sim.samples))
+    sim.apply(sim.prepare_realign())
+    assert not sim.needs_realign
+    out = sim.step(2 * P)
+    ref, _ = _ref_accel(sim, x0, phase0, out['time_s'])
+    err = _rel_rms_error(out['pinion_y_accel'], ref)
+    assert err < 1e-4, err
+    sim.update(STEP)
+    sim.step(2 * P)
+    assert sim._block is not None and sim._block.track is None    # basis path
+
+
 def test_accuracy_against_dop853_non_integer_samples_per_revolution():
     sim = Simulator({'pinion_speed_rpm': 2137.0, **RAW}, ['pinion_y_accel'])
     assert sim.model.samples_per_rev is None

@@ -1,5 +1,6 @@
 """The simulator node over real DDS, in its own process, as a user runs it."""
 import math
+import re
 import shutil
 import signal
 import subprocess
@@ -162,9 +163,13 @@ def test_two_namespaced_instances_side_by_side(probe):
         assert fault_fields(fb[-1])['crack_length_m'] == 0.01
         assert fault_fields(fb[-1])['pinion_speed_rpm'] == 1500.0
     finally:
-        for node in (a, b):
+        for node, got in ((a, va), (b, vb)):
             code, _, err = node.stop(signal.SIGINT)
             assert code == 0 and 'Traceback' not in err, err
+            # the shutdown log reports the publisher's own timing record
+            m = re.search(r'timing: (\d+) messages; publish lateness median ([\d.]+) ms', err)
+            assert m, err
+            assert int(m[1]) >= len(got) and float(m[2]) < 20.0
 
 
 def test_reliable_qos_on_request(probe):

@@ -1,0 +1,49 @@
+"""Tests of the wall-clock pacing (gear_vib_sim.realtime): no drift, exact inverse, and the
+lateness record the simulator node reports."""
+import math
+
+import numpy as np
+import pytest
+
+from gear_vib_sim.realtime import Lateness, Pacer
+
+
+def test_due_is_exact_over_a_long_run_and_due_at_inverts_it():
+    p = Pacer(51200.0, 1.0, 100.0)
+    assert p.due(99.0) == 0                       # never before the start
+    assert p.due(100.0 + 3600.0) == 51200 * 3600  # one hour: no drift
+    for n in (1, 1024, 51200 * 60 + 7):
+        t = p.due_at(n)
+        assert p.due(t) == n                      # due exactly at its instant
+        assert p.due(t - 1e-6) == n - 1           # not a microsecond before
+
+
+def test_retime_keeps_what_was_produced():
+    p = Pacer(1000.0, 1.0, 0.0)
+    p.retime(4.0, 10.0, p.due(10.0))
+    assert p.due(10.0) == 10000
+    assert p.due(11.0) == 14000
+    assert p.due_at(14000) == pytest.approx(11.0)
+
+
+def test_lateness_counts_and_percentiles():
+    lat = Lateness(keep=1000)
+    vals = np.linspace(0.0, 0.05, 501)
+    for v in vals:
+        lat.add(float(v), 0.02)
+    assert lat.count == 501
+    assert lat.over_limit == int(np.sum(vals > 0.02))
+    assert lat.max_s == pytest.approx(0.05)
+    for q in (50, 99):
+        assert lat.percentile(q) == pytest.approx(np.percentile(vals, q))
+    assert math.isnan(Lateness().percentile(50))
+
+
+def test_lateness_percentiles_use_the_recent_window():
+    lat = Lateness(keep=100)
+    for _ in range(500):
+        lat.add(1.0)
+    for _ in range(100):
+        lat.add(0.0)
+    assert lat.percentile(99) == 0.0             # the old values have left the window
+    assert lat.max_s == 1.0 and lat.count == 600
