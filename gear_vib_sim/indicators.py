@@ -34,6 +34,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy import ndimage
 from scipy.interpolate import CubicSpline
 from scipy.signal import get_window
 from scipy.signal.windows import general_cosine
@@ -316,7 +317,19 @@ def _resample(x: FloatArray, a: FloatArray, r_first: int, r_end: int, points: in
     i0 = max(int(np.searchsorted(a, theta[0])) - pad, 0)
     i1 = min(int(np.searchsorted(a, theta[-1])) + pad, a.size)
     aa, xx = a[i0:i1], x[i0:i1]
-    if method == 'cubic' and aa.size >= 4:
+    inside = (aa.size >= 2 * pad + 4 and theta[0] >= aa[pad - 1]
+              and theta[-1] <= aa[aa.size - pad])
+    if method == 'cubic' and inside:
+        # pad samples beyond both ends (a stream): the interpolating cubic spline of the
+        # samples on their uniform time grid (scipy.ndimage: B-spline prefilter and
+        # evaluation in C, ~3x faster than CubicSpline; its mirror boundary decays by
+        # 0.27 per sample, ~1e-9 after 16), read at the sample positions of the wanted
+        # angles (the angle inverted piecewise linearly): at constant speed the same
+        # spline as in angle
+        pos = np.interp(theta, aa, np.arange(aa.size, dtype=float))
+        coef = ndimage.spline_filter1d(xx, order=3, mode='mirror')
+        y = ndimage.map_coordinates(coef, pos[None], order=3, mode='mirror', prefilter=False)
+    elif method == 'cubic' and aa.size >= 4:    # a record's ends: not-a-knot spline
         y = CubicSpline(aa, xx)(theta)
     elif method in ('cubic', 'linear'):
         y = _lerp(aa, xx, theta)

@@ -371,6 +371,21 @@ class WindowEngine:
         self._trim()
         return frame
 
+    def stream_time_to_update(self) -> float | None:
+        """Stream seconds until the samples received so far complete the next update
+        (None while the window fills or before any sample): from the last block's angle,
+        its speed and the TSA's margin.  0 when it is due already."""
+        tsa = self._tsa
+        if not self._blocks or not tsa.full or tsa.last_rev is None:
+            return None
+        t, a, _ = self._blocks[-1]
+        if a.size < 2 or not t[-1] > t[0]:
+            return None
+        w = (a[-1] - a[0]) / (t[-1] - t[0])
+        need_end = tsa.last_rev + 1 + max(self.config.update_revs - self._since, 1)
+        dt = 1.0 / max((a.size - 1) / (t[-1] - t[0]), 1e-9)
+        return max(0.0, (2.0 * math.pi * need_end - a[-1]) / w + (tsa.margin + 1) * dt)
+
     def _due(self, a: np.ndarray) -> bool:
         """Whether the TSA should take the pending samples now: always while the window
         fills, then only when they complete the revolution at which the next update is due

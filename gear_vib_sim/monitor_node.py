@@ -74,7 +74,8 @@ RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                       history=HistoryPolicy.KEEP_LAST)
 ALARM_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                        history=HistoryPolicy.KEEP_LAST)
-WAKE_PERIOD_S = 0.1      # main(): at most one executor wake-up per this period
+WAKE_PERIOD_S = 0.1      # main(): wake-ups (take the queued input) at most this far apart
+SERVE_PERIOD_S = 0.3     # main(): timers and services are served this often
 MAX_BATCH = 1000         # messages processed per wake-up at most
 # No QoS-event handlers on the indicator publishers: each one is a waitable that rclpy's
 # executor visits on every wake-up (dozens of them cost more CPU than the indicators).
@@ -146,6 +147,7 @@ class MonitorNode(Node):
         self._speed_pub = self.create_publisher(Float64, 'indicators/speed_rpm', RELIABLE,
                                                 **_QUIET)
         self._pubs: dict[str, Any] = {}
+        self._all_labels: tuple = (None, '', 0)
         self._make_publishers()
         self._reset_srv = self.create_service(Trigger, '~/reset_baseline', self._on_reset)
         self.add_pre_set_parameters_callback(coerce_integers)
@@ -195,25 +197,35 @@ class MonitorNode(Node):
     def _on_vibration(self, msg: Float64MultiArray) -> None:
         """Process the message and whatever else is queued already: one executor wake-up
         per batch (rclpy's executor costs about 0.5 ms per wake-up, more than the work)."""
-        self._process(msg)
-        self._drain()
+        clocks = time.monotonic(), self._now()
+        self._process(msg, *clocks)
+        self.drain(clocks)
 
-    def _drain(self) -> None:
-        """Process the vibration messages already queued (also from the timer, so that a
-        wake-up spent on it does not delay them)."""
+    def drain(self, clocks: tuple[float, float] | None = None) -> None:
+        """Process the vibration messages already queued (from the callback, the timer
+        and :func:`spin_batched`'s wake-ups without the executor); the wall and ROS clocks
+        are read once per batch (a batch takes a few milliseconds)."""
         sub = self._sub
         for _ in range(MAX_BATCH):
             with sub.handle:
                 taken = sub.handle.take_message(sub.msg_type, sub.raw)
             if taken is None:
                 break
-            self._process(taken[0])
+            if clocks is None:
+                clocks = time.monotonic(), self._now()
+            self._process(taken[0], *clocks)
 
-    def _process(self, msg: Float64MultiArray) -> None:
+    def message_period_s(self) -> float:
+        """Stream time per input message (from the checker; 20 ms before the first)."""
+        ks = self._monitor.checker
+        n, fs = ks.samples_per_message, ks.sample_rate_hz
+        return n / fs if n and fs > 0 else 0.02
+
+    def _process(self, msg: Float64MultiArray, wall_now: float, t_now: float) -> None:
         dims = msg.layout.dim
         upd = self._monitor.on_message([d.label for d in dims], [d.size for d in dims],
                                        [d.stride for d in dims], msg.layout.data_offset,
-                                       msg.data, time.monotonic(), self._now())
+                                       msg.data, wall_now, t_now)
         for frame in upd.frames:
             self._publish_frame(frame)
         if upd.bad:
@@ -224,19 +236,26 @@ class MonitorNode(Node):
     def _publish_frame(self, f: Frame) -> None:
         unit = self._monitor.channel_unit
         msg = Float64()
-        for name, value in f.values.items():
-            msg.data = value
-            self._pubs[name].publish(msg)
-        msg.data = f.speed_rpm
-        self._speed_pub.publish(msg)
-        labels = ['time_s', 'window_start_s', 'speed_rpm', 'revolutions']
-        for name in f.values:
-            u = indicator_unit(name, unit)
-            labels.append(layout.label(name, u) if u in layout.UNIT_SUFFIX and u != '1'
-                          else name)
+        for name, value in f.values.items():   # one topic per number: only if listened to
+            pub = self._pubs[name]
+            if pub.get_subscription_count():
+                msg.data = value
+                pub.publish(msg)
+        if self._speed_pub.get_subscription_count():
+            msg.data = f.speed_rpm
+            self._speed_pub.publish(msg)
+        key = (tuple(f.values), unit)
+        if self._all_labels[0] != key:        # the same names and unit frame after frame
+            labels = ['time_s', 'window_start_s', 'speed_rpm', 'revolutions']
+            for name in f.values:
+                u = indicator_unit(name, unit)
+                labels.append(layout.label(name, u) if u in layout.UNIT_SUFFIX and u != '1'
+                              else name)
+            self._all_labels = (key, ','.join(labels), len(labels))
+        _, text, n_labels = self._all_labels
         row = [f.t_s, f.t_start_s, f.speed_rpm, float(f.revs), *f.values.values()]
-        self._all_pub.publish(_array_message([(layout.SAMPLES_LABEL, 1),
-                                              (','.join(labels), len(labels))], row))
+        self._all_pub.publish(_array_message([(layout.SAMPLES_LABEL, 1), (text, n_labels)],
+                                             row))
         c = self._monitor.config
         n = c.n_sidebands
         sb = f.sidebands
@@ -247,7 +266,7 @@ class MonitorNode(Node):
 
     # -- clock and diagnostics ------------------------------------------------------------
     def _on_period(self) -> None:
-        self._drain()
+        self.drain()
         if not self._emit(self._monitor.tick(time.monotonic(), self._now())):
             self._publish_diagnostics()
 
@@ -434,24 +453,42 @@ class MonitorView:
 
 
 def spin_batched(executor: SingleThreadedExecutor, context, period: float = WAKE_PERIOD_S,
-                 ) -> None:
-    """Spin with at most one wake-up per ``period``: the vibration callback then takes the
-    messages queued meanwhile in one go (50 messages/s cost one wake-up each otherwise).
-    Adds at most ``period`` to the latency; services and timers are served as usual."""
-    next_wake = time.monotonic()
+                 node: 'MonitorNode | None' = None, serve_s: float = SERVE_PERIOD_S) -> None:
+    """Spin with few wake-ups: the vibration messages queued meanwhile are taken in one go
+    (50 messages/s would cost one executor wake-up each otherwise).
+
+    Without ``node``: at most one executor wake-up per ``period``.  With ``node``, a
+    wake-up takes the queued messages straight from the subscription (a few
+    microseconds) and only one per ``serve_s`` goes through the executor (timers,
+    services such as set_parameters), since building the executor's wait set costs about
+    0.8 ms, more than the messages' processing.  The next wake-up is at most ``period``
+    later, earlier when the stream is about to complete the next indicator update (one
+    message period after the stream time it needs), so that batching adds little to an
+    alarm's latency.  A service waits at most ``serve_s``.
+    """
+    next_serve = time.monotonic()
     while context.ok():
-        executor.spin_once(timeout_sec=1.0)
-        next_wake = max(next_wake + period, time.monotonic() - period)
-        delay = next_wake - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
+        now = time.monotonic()
+        if node is None or now >= next_serve:
+            executor.spin_once(timeout_sec=0.0 if node is not None else 1.0)
+            next_serve = max(next_serve + serve_s, now)
+        else:
+            node.drain()
+        delay = period
+        if node is not None:
+            ahead = node.monitor.engine.stream_time_to_update()
+            if ahead is not None:
+                delay = min(period, max(ahead + node.message_period_s(), 0.005))
+        delay = min(delay, max(next_serve - time.monotonic(), 0.0) + 1e-3) \
+            if node is not None else delay
+        time.sleep(delay)
 
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run gear_vib_sim monitor`` and ``gear-vib monitor``."""
     pin_blas_threads()
     return run_node('monitor', MonitorNode, args,
-                    lambda executor, node: spin_batched(executor, node.context))
+                    lambda executor, node: spin_batched(executor, node.context, node=node))
 
 
 if __name__ == '__main__':

@@ -256,6 +256,37 @@ def order_wave(order: int, amp: float, phase: float = 0.0) -> np.ndarray:
     return amp * np.cos(2 * np.pi * order * np.arange(P) / P + phase)
 
 
+def test_streaming_resampler_is_the_cubic_spline_with_margins():
+    """With samples beyond both ends of the wanted angles (a stream), the resampler is
+    the time-grid spline (scipy.ndimage); at constant speed it must be the interpolating
+    cubic spline in angle (CubicSpline) to 1e-8, and under a speed ramp it must be at
+    least as close as CubicSpline to the true signal."""
+    from scipy.interpolate import CubicSpline
+    rng = np.random.default_rng(3)
+    fs, n, spr = 51200.0, 12 * 1536, 1536
+    x = rng.standard_normal(n)
+    a = 2 * math.pi * np.arange(n) / spr + 0.3
+    got = ind._resample(x, a, 1, 10, 2048, 'cubic', pad=16)
+    theta = (2 * math.pi * np.arange(1, 10)[:, None]
+             + 2 * math.pi * np.arange(2048) / 2048).ravel()
+    want = CubicSpline(a, x)(theta).reshape(9, 2048)
+    assert np.max(np.abs(got - want)) < 1e-8 * np.max(np.abs(want))
+    # speed ramp 2000 -> 2200 rpm: a 3 kHz tone in time, angle known exactly
+    t = np.arange(n) / fs
+    w0, dw = 2000 * math.pi / 30, 200 * math.pi / 30 / t[-1]
+    a = w0 * t + 0.5 * dw * t * t
+    sig = np.sin(2 * math.pi * 3000.0 * t)
+    r_end = int(a[-17] // (2 * math.pi))
+    got = ind._resample(sig, a, 1, r_end, 2048, 'cubic', pad=16)
+    theta = (2 * math.pi * np.arange(1, r_end)[:, None]
+             + 2 * math.pi * np.arange(2048) / 2048).ravel()
+    t_true = (-w0 + np.sqrt(w0 * w0 + 2 * dw * theta)) / dw
+    truth = np.sin(2 * math.pi * 3000.0 * t_true).reshape(got.shape)
+    spline = CubicSpline(a, sig)(theta).reshape(got.shape)
+    err, err_spline = np.max(np.abs(got - truth)), np.max(np.abs(spline - truth))
+    assert err < 1e-3 and err <= 1.05 * err_spline, (err, err_spline)
+
+
 def test_decomposition_sorts_the_orders():
     regular = 0.5 + order_wave(1, 0.2) + order_wave(2, 0.1, 1.0) + order_wave(Z, 1.0) + \
         order_wave(2 * Z, 0.5, 0.3) + order_wave(3 * Z, 0.2)

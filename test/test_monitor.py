@@ -151,6 +151,25 @@ def test_defaults_are_consistent_and_relative_to_the_baseline():
 
 
 # -- windows and indicators ----------------------------------------------------------------
+@pytest.mark.parametrize('block', [1024, 700, 3000])
+def test_stream_time_to_update_predicts_the_next_frame(block):
+    """What the node's wake-ups rely on: before each block, the predicted stream time
+    to the next update says whether that block completes it."""
+    eng = WindowEngine(config())
+    s = Stream(tone({30: 1.0}), block=block)
+    assert eng.stream_time_to_update() is None          # nothing yet
+    checked = frames = 0
+    for _ in range(400):
+        ahead = eng.stream_time_to_update()
+        t, a, x = s.next()[4].reshape(-1, 3).T
+        frame = eng.push(t, a, x)
+        frames += frame is not None
+        if ahead is not None:
+            checked += 1
+            assert (frame is not None) == (ahead <= block / FS + 1e-9), (ahead, frame)
+    assert checked > 100 and frames > 10
+
+
 def test_indicators_of_known_lines():
     """Mesh 30 (1.0), sidebands 31 (0.2) and 27 (0.1), 2nd harmonic 60 (0.5): every
     indicator has a closed form or equals the core function on the same revolutions."""
