@@ -61,13 +61,13 @@ def cpu_seconds(pid: int) -> float:
 
 
 # the machine's own scheduling noise: a process that only sleeps 5 ms at a time
-SLEEPER = '''
+SLEEPER = """
 import sys, time
 end = time.monotonic() + float(sys.argv[1]); last = time.monotonic(); gaps = []
 while last < end:
     time.sleep(0.005); now = time.monotonic(); gaps.append(now - last - 0.005); last = now
 print(len(gaps), sum(g > 0.020 for g in gaps), max(gaps) * 1e3)
-'''
+"""
 
 
 def run(duration: float, params: list[str], change_every: float,
@@ -172,7 +172,7 @@ def timer_thread_work() -> None:
                   {'youngs_modulus_pa': 1.8e11}, {'youngs_modulus_pa': 2.068e11},
                   {'pinion_teeth': 20}, 'realign', {'pinion_teeth': 19}, 'realign',
                   {'load_torque_nm': 10.0}, {'load_torque_nm': 60.0}])
-    print('publishing-thread work per change (no ROS; CPU ms, the node\'s 8 channels, '
+    print("publishing-thread work per change (no ROS; CPU ms, the node's 8 channels, "
           '20 ms messages)')
     print(f'  steady state: {1e3 * np.median(steady):.2f} ms per message (median)')
     for c in changes:

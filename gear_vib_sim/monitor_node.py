@@ -477,10 +477,9 @@ def spin_batched(executor: SingleThreadedExecutor, context, period: float = WAKE
         delay = period
         if node is not None:
             ahead = node.monitor.engine.stream_time_to_update()
-            if ahead is not None:
-                delay = min(period, max(ahead + node.message_period_s(), 0.005))
-        delay = min(delay, max(next_serve - time.monotonic(), 0.0) + 1e-3) \
-            if node is not None else delay
+            if ahead is not None:        # the message completing the update, then wake
+                delay = min(delay, max(ahead + node.message_period_s(), 0.005))
+            delay = min(delay, max(next_serve - time.monotonic(), 0.0) + 1e-3)
         time.sleep(delay)
 
 

@@ -1,10 +1,11 @@
 """Pacing a sample stream against the wall clock.
 
 A :class:`Pacer` says how many samples should have been produced by a given wall-clock
-instant (and :meth:`Pacer.due_at` when a count falls due), for a sample rate and a real-time factor (simulated seconds per wall second).
-The count is exact over any run length (no drift: it is computed from the start, not
-accumulated), and changing the real-time factor keeps what was already produced.
-:class:`Lateness` records how late each message went out against its due time.
+instant (and :meth:`Pacer.due_at` when a count falls due), for a sample rate and a
+real-time factor (simulated seconds per wall second).  The count is exact over any run
+length (no drift: it is computed from the start, not accumulated), and changing the
+real-time factor keeps what was already produced.  :class:`Lateness` records how late
+each message went out against its due time.
 
 Pure module: no ROS import.
 """
