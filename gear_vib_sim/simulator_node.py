@@ -198,15 +198,18 @@ class SimulatorNode(Node):
         return min(max(self._tick_period(), ahead / 4), 0.05)
 
     def _produce_loop(self) -> None:
-        while not self._stop.wait(self._produce_period()):
+        behind = False
+        while not self._stop.wait(0.0 if behind else self._produce_period()):
             try:
-                self._produce()
+                behind = self._produce()
             except Exception as err:  # noqa: BLE001 - keep publishing what can be
                 self.get_logger().error(f'producing samples failed: {err!r}')
+                behind = False
 
-    def _produce(self) -> None:
+    def _produce(self) -> bool:
         """Compute the messages due within produce_ahead_s (at most MAX_AHEAD_MESSAGES
-        ahead); switch in a prepared model change between two of them."""
+        ahead); switch in a prepared model change between two of them.  True if it
+        stopped at MAX_MESSAGES_PER_TICK with more due (then it runs again at once)."""
         self._switch_if_prepared()
         self._submit()
         spm = self._samples_per_message()
@@ -227,6 +230,7 @@ class SimulatorNode(Node):
             self._ready_q.append((self._produced, array_message(labels, rows), fault))
             made += 1
             self._switch_if_prepared()
+        return made >= MAX_MESSAGES_PER_TICK
 
     # -- parameters ---------------------------------------------------------------------
     def _on_set(self, parameters) -> Any:
