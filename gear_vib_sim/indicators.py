@@ -29,6 +29,7 @@ Pure module: numpy and scipy only, no ROS import.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import functools
 import math
 from typing import Mapping, Sequence
 
@@ -309,6 +310,24 @@ def _lerp(a: FloatArray, x: FloatArray, theta: FloatArray) -> FloatArray:
     return x[i - 1] + (x[i] - x[i - 1]) * (theta - a0) / (a1 - a0)
 
 
+def _bspline3(coef: FloatArray, pos: FloatArray) -> FloatArray:
+    """Cubic B-spline with coefficients ``coef`` (unit knot spacing) at positions ``pos``
+    with 1 <= pos <= coef.size - 3: the four uniform cubic B-spline weights of the
+    fractional part (what ndimage.map_coordinates(order=3) computes, here vectorised,
+    ~3x faster for a 1-D signal)."""
+    i = pos.astype(np.intp)
+    u = pos - i
+    v = 1.0 - u
+    u2 = u * u
+    u3 = u2 * u
+    w0 = v * v * v / 6.0
+    w1 = (3.0 * u3 - 6.0 * u2 + 4.0) / 6.0
+    w2 = (-3.0 * u3 + 3.0 * u2 + 3.0 * u + 1.0) / 6.0
+    w3 = u3 / 6.0
+    return (coef.take(i - 1) * w0 + coef.take(i) * w1 + coef.take(i + 1) * w2
+            + coef.take(i + 2) * w3)
+
+
 def _resample(x: FloatArray, a: FloatArray, r_first: int, r_end: int, points: int,
               method: str, pad: int = 16) -> FloatArray:
     """Revolutions ``r_first .. r_end - 1`` resampled to ``points`` each: shape (M, P)."""
@@ -328,7 +347,7 @@ def _resample(x: FloatArray, a: FloatArray, r_first: int, r_end: int, points: in
         # spline as in angle
         pos = np.interp(theta, aa, np.arange(aa.size, dtype=float))
         coef = ndimage.spline_filter1d(xx, order=3, mode='mirror')
-        y = ndimage.map_coordinates(coef, pos[None], order=3, mode='mirror', prefilter=False)
+        y = _bspline3(coef, pos)
     elif method == 'cubic' and aa.size >= 4:    # a record's ends: not-a-knot spline
         y = CubicSpline(aa, xx)(theta)
     elif method in ('cubic', 'linear'):
@@ -564,8 +583,20 @@ class TSAComponents:
     teeth: int
 
 
+@functools.lru_cache(maxsize=32)
 def _order_masks(points: int, teeth: int, n_shaft_orders: int,
                  difference_sidebands: int) -> tuple[NDArray, NDArray]:
+    """Bins of the regular signal and of the first-order sidebands (cached: a monitor
+    asks for the same ones every update; the arrays are read-only)."""
+    regular, sidebands = _order_masks_uncached(points, teeth, n_shaft_orders,
+                                               difference_sidebands)
+    regular.flags.writeable = False
+    sidebands.flags.writeable = False
+    return regular, sidebands
+
+
+def _order_masks_uncached(points: int, teeth: int, n_shaft_orders: int,
+                          difference_sidebands: int) -> tuple[NDArray, NDArray]:
     nb = points // 2 + 1
     orders = np.arange(nb)
     regular = (orders == 0) | ((orders % teeth) == 0) | (orders <= n_shaft_orders)
