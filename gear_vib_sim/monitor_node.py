@@ -74,7 +74,7 @@ RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                       history=HistoryPolicy.KEEP_LAST)
 ALARM_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                        history=HistoryPolicy.KEEP_LAST)
-WAKE_PERIOD_S = 0.1      # main(): wake-ups (take the queued input) at most this far apart
+WAKE_PERIOD_S = 0.1      # main(): wake-up period (up to twice that to meet an update)
 SERVE_PERIOD_S = 0.3     # main(): timers and services are served this often
 MAX_BATCH = 1000         # messages processed per wake-up at most
 # No QoS-event handlers on the indicator publishers: each one is a waitable that rclpy's
@@ -461,10 +461,11 @@ def spin_batched(executor: SingleThreadedExecutor, context, period: float = WAKE
     wake-up takes the queued messages straight from the subscription (a few
     microseconds) and only one per ``serve_s`` goes through the executor (timers,
     services such as set_parameters), since building the executor's wait set costs about
-    0.8 ms, more than the messages' processing.  The next wake-up is at most ``period``
-    later, earlier when the stream is about to complete the next indicator update (one
-    message period after the stream time it needs), so that batching adds little to an
-    alarm's latency.  A service waits at most ``serve_s``.
+    0.8 ms, more than the messages' processing.  The next wake-up is when the stream will
+    have completed the next indicator update (one message period after the stream time
+    it needs) if that is within ``2 * period``, else ``period`` later: about one wake-up
+    per update, and batching adds little to an alarm's latency.  A service waits at
+    most ``serve_s``.
     """
     next_serve = time.monotonic()
     while context.ok():
@@ -478,7 +479,8 @@ def spin_batched(executor: SingleThreadedExecutor, context, period: float = WAKE
         if node is not None:
             ahead = node.monitor.engine.stream_time_to_update()
             if ahead is not None:        # the message completing the update, then wake
-                delay = min(delay, max(ahead + node.message_period_s(), 0.005))
+                target = max(ahead + node.message_period_s(), 0.005)
+                delay = target if target <= 2.0 * period else period
             delay = min(delay, max(next_serve - time.monotonic(), 0.0) + 1e-3)
         time.sleep(delay)
 
