@@ -11,8 +11,11 @@ at any sample.
 
 1. **CPU**: after the windows filled and the baseline was learned, the monitor process's
    CPU time (user + system, all threads, from /proc) over ``--seconds`` of stream, divided
-   by the stream time: the fraction of one core it needs.  The number of indicator frames
-   it published meanwhile is checked, so a monitor that stopped keeping up cannot pass.
+   by the stream time: the fraction of one core it needs.  Over the same seconds a bare
+   rclpy subscriber (takes every message, batched, does nothing) shows the floor any
+   Python consumer of the stream pays on this machine at that moment.  The number of
+   indicator frames it published meanwhile is checked, so a monitor that stopped keeping
+   up cannot pass.
    Limit: 5 %.
 2. **Latency**: ``--trials`` times, the stream switches to the cracked gear at a random
    sample; the latency is the time at which this script receives the first alarm
@@ -88,6 +91,27 @@ def proc_cpu(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
+# The floor any Python ROS 2 consumer of this stream pays: a node that takes every
+# vibration message (batched like the monitor, one wake-up per 0.1 s) and does nothing
+# with it.  It runs beside the monitor over the same seconds, so it shares the machine's
+# noise: the monitor's CPU minus this one is what the monitor's own work costs.
+BARE = """
+import sys, time, rclpy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray
+rclpy.init(); node = rclpy.create_node('bare_subscriber')
+qos = QoSProfile(depth=200, reliability=ReliabilityPolicy.BEST_EFFORT,
+                 history=HistoryPolicy.KEEP_LAST)
+sub = node.create_subscription(Float64MultiArray, sys.argv[1], lambda m: None, qos)
+while rclpy.ok():
+    time.sleep(0.1)
+    while True:
+        with sub.handle:
+            if sub.handle.take_message(sub.msg_type, sub.raw) is None:
+                break
+"""
+
+
 class Stream:
     """Healthy and cracked simulations in lockstep, published as vibration messages."""
 
@@ -151,6 +175,8 @@ def main() -> int:
     mon = subprocess.Popen([sys.executable, '-m', 'gear_vib_sim.monitor_node', *ros_args],
                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                            text=True)
+    bare = subprocess.Popen([sys.executable, '-c', BARE, f'{NS}/vibration'], cwd=ROOT,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init()
     node = rclpy.create_node('bench_monitor')
     ex = SingleThreadedExecutor()
@@ -178,7 +204,7 @@ def main() -> int:
     code = 0
     try:
         start = time.monotonic()
-        while stream.pub.get_subscription_count() < 1:
+        while stream.pub.get_subscription_count() < 2:
             ex.spin_once(timeout_sec=0.05)
             if time.monotonic() - start > 30:
                 raise RuntimeError('the monitor did not subscribe within 30 s')
@@ -188,8 +214,10 @@ def main() -> int:
             raise RuntimeError('the monitor published no indicators')
         run_for(2.0)
         n0, cpu0, s0, th0 = len(frames), proc_cpu(mon.pid), stream.n, thread_cpu(mon.pid)
+        bare0 = proc_cpu(bare.pid)
         run_for(args.seconds)
         cpu1, s1, n1, th1 = proc_cpu(mon.pid), stream.n, len(frames), thread_cpu(mon.pid)
+        bare1 = proc_cpu(bare.pid)
         stream_s = (s1 - s0) / FS
         revs = stream_s * SHAFT_HZ
         cpu = (cpu1 - cpu0) / stream_s
@@ -198,6 +226,10 @@ def main() -> int:
               f'{BLOCK} samples per message)')
         print(f'monitor CPU: {cpu1 - cpu0:.2f} s for {stream_s:.1f} s of stream = '
               f'{100 * cpu:.2f} % of one core (limit {100 * CPU_LIMIT:g} %)')
+        bare_cpu = (bare1 - bare0) / stream_s
+        print(f'  beside it, a bare rclpy subscriber taking the same messages: '
+              f'{100 * bare_cpu:.2f} %; what the monitor adds to it: '
+              f'{100 * (cpu - bare_cpu):.2f} %')
         busy = sorted(((v - th0.get(k, 0.0), k) for k, v in th1.items()), reverse=True)
         print('  by thread: ' + ', '.join(f'{k} {100 * v / stream_s:.2f} %'
                                           for v, k in busy if v > 0))
@@ -249,6 +281,8 @@ def main() -> int:
             if max(lat) >= LATENCY_LIMIT:
                 code = 1
     finally:
+        bare.kill()
+        bare.wait()
         mon.send_signal(2)
         try:
             _, err = mon.communicate(timeout=10)
