@@ -13,7 +13,8 @@ at any sample.
    CPU time (user + system, all threads, from /proc) over ``--seconds`` of stream, divided
    by the stream time: the fraction of one core it needs.  Over the same seconds a bare
    rclpy subscriber (takes every message, batched, does nothing) shows the floor any
-   Python consumer of the stream pays on this machine at that moment.  The number of
+   Python consumer of the stream pays on this machine at that moment.  Printed first:
+   the pure core alone on the same stream (no ROS, hot loop).  The number of
    indicator frames it published meanwhile is checked, so a monitor that stopped keeping
    up cannot pass.
    Limit: 5 %.
@@ -159,6 +160,27 @@ class Stream:
         return self.t0 + index / FS
 
 
+def core_cost(noise: float, n_messages: int = 1500) -> float:
+    """CPU ms per message of the pure core (Monitor.on_message, no ROS) on the same
+    stream, in a hot loop after the windows filled and the baseline was learned."""
+    from gear_vib_sim.monitor import Monitor, MonitorConfig
+    names = ['pinion_angle', *DEFAULT_CHANNELS]
+    sim = Simulator({'noise_accel_mps2': noise, 'noise_disp_m': 1e-9}, channels=names)
+    msgs = []
+    for _ in range(n_messages):
+        labels, rows = layout.encode(sim.step(BLOCK), CHANNEL_UNITS, ['time_s', *names])
+        msgs.append(([layout.SAMPLES_LABEL, ','.join(labels)], list(rows.shape),
+                     [rows.size, rows.shape[1]], array.array('d', rows.tobytes())))
+    mon = Monitor(MonitorConfig.from_params(), 0.0)
+    warm = n_messages // 3
+    t0 = 0.0
+    for k, (lbl, (n, c), strides, data) in enumerate(msgs):
+        if k == warm:
+            t0 = time.thread_time()
+        mon.on_message(lbl, [n, c], strides, 0, data, k * PERIOD, k * PERIOD)
+    return (time.thread_time() - t0) / (n_messages - warm) * 1e3
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--seconds', type=float, default=30.0, help='CPU measurement (s)')
@@ -167,6 +189,9 @@ def main() -> int:
     parser.add_argument('-p', dest='params', action='append', default=[],
                         help='monitor parameter name:=value')
     args = parser.parse_args()
+    ms = core_cost(args.noise)
+    print(f'core alone (Monitor.on_message, no ROS, hot loop): {ms:.3f} ms per message = '
+          f'{100 * ms / 1e3 / PERIOD:.2f} % of one core')
 
     holds = [f'alarms.{g}.hold_s:=0.0' for g in MONITOR_ALARM_GROUPS]
     ros_args = ['--ros-args', '-r', f'__ns:={NS}']

@@ -1123,10 +1123,7 @@ class Simulator:
             return Prepared(values, base, checked, self._model)
         offset = self._offset if (values['pinion_speed_rpm'] == base['pinion_speed_rpm']
                                   and self._aligned) else None
-        call = build or (lambda fn, *args: fn(*args))
-        model = call(build_model, values, self._state_ch, self.sample_rate, offset, self._steps,
-                     self._options)
-        return Prepared(values, base, checked, model)
+        return Prepared(values, base, checked, self._build(values, offset, build))
 
     @property
     def needs_realign(self) -> bool:
@@ -1141,10 +1138,7 @@ class Simulator:
         :attr:`needs_realign`); apply it like any :class:`Prepared`.  The physics is the
         same, so the switch leaves only a numerical transient (~1e-6 of the signal)."""
         values = dict(self._values)
-        call = build or (lambda fn, *args: fn(*args))
-        model = call(build_model, values, self._state_ch, self.sample_rate, self._offset,
-                     self._steps, self._options)
-        return Prepared(values, values, {}, model)
+        return Prepared(values, values, {}, self._build(values, self._offset, build))
 
     def apply(self, prepared: Prepared) -> None:
         """Switch to a prepared operating point at the next sample (cheap).  The state is
@@ -1207,9 +1201,11 @@ class Simulator:
         return result
 
     # -- internals: models and anchors --------------------------------------------------
-    def _build(self, values, offset) -> PeriodicModel:
-        return build_model(values, self._state_ch, self.sample_rate, offset, self._steps,
-                           self._options)
+    def _build(self, values, offset, build: Callable | None = None) -> PeriodicModel:
+        """build_model for this simulator's channels and grid, through ``build(fn, *args)``
+        if given (the node's worker process), else here."""
+        args = (values, self._state_ch, self.sample_rate, offset, self._steps, self._options)
+        return build(build_model, *args) if build is not None else build_model(*args)
 
     def _set_model(self, model: PeriodicModel, n_anchor: int, theta: float,
                    theta_gear: float) -> None:

@@ -340,9 +340,9 @@ def _resample(x: FloatArray, a: FloatArray, r_first: int, r_end: int, points: in
               and theta[-1] <= aa[aa.size - pad])
     if method == 'cubic' and inside:
         # pad samples beyond both ends (a stream): the interpolating cubic spline of the
-        # samples on their uniform time grid (scipy.ndimage: B-spline prefilter and
-        # evaluation in C, ~3x faster than CubicSpline; its mirror boundary decays by
-        # 0.27 per sample, ~1e-9 after 16), read at the sample positions of the wanted
+        # samples on their uniform time grid (B-spline prefilter from scipy.ndimage, its
+        # mirror boundary decaying by 0.27 per sample, ~1e-9 after 16; then _bspline3;
+        # 3-4x faster than CubicSpline), read at the sample positions of the wanted
         # angles (the angle inverted piecewise linearly): at constant speed the same
         # spline as in angle
         pos = np.interp(theta, aa, np.arange(aa.size, dtype=float))
@@ -588,15 +588,6 @@ def _order_masks(points: int, teeth: int, n_shaft_orders: int,
                  difference_sidebands: int) -> tuple[NDArray, NDArray]:
     """Bins of the regular signal and of the first-order sidebands (cached: a monitor
     asks for the same ones every update; the arrays are read-only)."""
-    regular, sidebands = _order_masks_uncached(points, teeth, n_shaft_orders,
-                                               difference_sidebands)
-    regular.flags.writeable = False
-    sidebands.flags.writeable = False
-    return regular, sidebands
-
-
-def _order_masks_uncached(points: int, teeth: int, n_shaft_orders: int,
-                          difference_sidebands: int) -> tuple[NDArray, NDArray]:
     nb = points // 2 + 1
     orders = np.arange(nb)
     regular = (orders == 0) | ((orders % teeth) == 0) | (orders <= n_shaft_orders)
@@ -606,7 +597,10 @@ def _order_masks_uncached(points: int, teeth: int, n_shaft_orders: int,
         for b in (mesh - k, mesh + k):
             b = b[(b >= 0) & (b < nb)]
             sidebands[b] = True
-    return regular, sidebands & ~regular
+    sidebands &= ~regular
+    regular.flags.writeable = False
+    sidebands.flags.writeable = False
+    return regular, sidebands
 
 
 def decompose_tsa(tsa: ArrayLike, teeth: int, n_shaft_orders: int = 2,

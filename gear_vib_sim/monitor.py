@@ -381,9 +381,9 @@ class WindowEngine:
         t, a, _ = self._blocks[-1]
         if a.size < 2 or not t[-1] > t[0]:
             return None
-        w = (a[-1] - a[0]) / (t[-1] - t[0])
+        w = (a[-1] - a[0]) / (t[-1] - t[0])              # rad/s
+        dt = (t[-1] - t[0]) / (a.size - 1)               # s per sample
         need_end = tsa.last_rev + 1 + max(self.config.update_revs - self._since, 1)
-        dt = 1.0 / max((a.size - 1) / (t[-1] - t[0]), 1e-9)
         return max(0.0, (2.0 * math.pi * need_end - a[-1]) / w + (tsa.margin + 1) * dt)
 
     def _due(self, a: np.ndarray) -> bool:

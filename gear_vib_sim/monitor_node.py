@@ -62,9 +62,9 @@ from . import channel_layout as layout  # noqa: E402
 from .alarms import Level, Transition  # noqa: E402
 from .monitor import (check_param, Frame, indicator_unit, Monitor,  # noqa: E402
                       MONITOR_PARAMS, MonitorConfig)
-from .params import ALL_SPECS, ParameterError  # noqa: E402
+from .params import ALL_SPECS  # noqa: E402
 from .node_main import run_node  # noqa: E402
-from .ros_params import coerce_integers, descriptor, result  # noqa: E402
+from .ros_params import coerce_integers, descriptor, result, validated  # noqa: E402
 
 __all__ = ['MonitorNode', 'MonitorView', 'main', 'pin_blas_threads', 'spin_batched']
 
@@ -335,12 +335,11 @@ class MonitorNode(Node):
         """Validate only: each value, then the whole set (rclpy checked the ranges)."""
         if not self._ready:
             return result()
-        try:
+
+        def check() -> None:
             changes = {k: check_param(k, v) for k, v in self._changes(parameters).items()}
             MonitorConfig.from_params({**self._values, **changes}, set(changes))
-        except ParameterError as err:
-            return result(err)
-        return result()
+        return validated(check)
 
     def _post_set(self, parameters) -> None:
         if not self._ready:

@@ -11,8 +11,9 @@ Pure module: no ROS import.
 """
 from __future__ import annotations
 
-import math
+from collections import deque
 from dataclasses import dataclass
+import math
 
 __all__ = ['Pacer', 'Lateness']
 
@@ -51,8 +52,7 @@ class Lateness:
     """
 
     def __init__(self, keep: int = 20000) -> None:
-        self._recent: list[float] = []
-        self._keep = keep
+        self._recent: deque[float] = deque(maxlen=keep)
         self.count = 0
         self.over_limit = 0
         self.max_s = 0.0
@@ -62,15 +62,13 @@ class Lateness:
         self.max_s = max(self.max_s, late_s)
         self.over_limit += late_s > limit_s
         self._recent.append(late_s)
-        if len(self._recent) > 2 * self._keep:
-            del self._recent[:-self._keep]
 
     def percentile(self, q: float) -> float:
         """q-th percentile (0..100) of the recent lateness, s (nan if none), linear
         interpolation between order statistics (numpy's default)."""
         if not self._recent:
             return math.nan
-        vals = sorted(self._recent[-self._keep:])
+        vals = sorted(self._recent)
         pos = q / 100.0 * (len(vals) - 1)
         lo = int(math.floor(pos))
         hi = min(lo + 1, len(vals) - 1)

@@ -7,7 +7,7 @@ simulator and monitor nodes.
 """
 from __future__ import annotations
 
-from typing import Any, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
@@ -78,6 +78,16 @@ def result(error: ParameterError | None = None) -> SetParametersResult:
     if error is None:
         return SetParametersResult(successful=True)
     return SetParametersResult(successful=False, reason=f'{error.name}: {error.reason}')
+
+
+def validated(check: Callable[[], Any]) -> SetParametersResult:
+    """The on-set callback's answer: run ``check`` (raises ParameterError on bad input)
+    and turn its verdict into a SetParametersResult (the reason names the parameter)."""
+    try:
+        check()
+    except ParameterError as err:
+        return result(err)
+    return result()
 
 
 def coerce_integers(parameters: list[Parameter]) -> list[Parameter]:

@@ -53,7 +53,7 @@ from .params import SIMULATOR_SPECS, SPECS, ParameterError  # noqa: E402
 from .node_main import run_node  # noqa: E402
 from .realtime import Lateness, Pacer  # noqa: E402
 from .ros_params import (changes_of, check_changes, coerce_integers,  # noqa: E402
-                         declare_specs, result)
+                         declare_specs, result, validated)
 from .validation import check_channels, check_consistency  # noqa: E402
 
 __all__ = ['SimulatorNode', 'main', 'FAULT_STATE_FIELDS', 'array_message']
@@ -220,7 +220,7 @@ class SimulatorNode(Node):
             ahead = self._pacer.due(now + v['produce_ahead_s']) - due
         target = due + min(ahead, MAX_AHEAD_MESSAGES * spm)
         made = 0
-        while self._produced + spm <= max(target, due) and made < MAX_MESSAGES_PER_TICK:
+        while self._produced + spm <= target and made < MAX_MESSAGES_PER_TICK:
             block = self._sim.step(spm)
             names = list(ALWAYS) + self._channels
             labels, rows = layout.encode(block, CHANNEL_UNITS, names)
@@ -237,15 +237,13 @@ class SimulatorNode(Node):
         """Validate only (rclpy has checked type, range and read_only already)."""
         if not self._ready:
             return result()
-        try:
+
+        def check() -> None:
             changes = check_changes(changes_of(parameters))
-            merged = {**self._values, **changes}
-            check_consistency(merged, set(changes))
+            check_consistency({**self._values, **changes}, set(changes))
             if 'channels' in changes:
                 check_channels(changes['channels'], CHANNELS)
-        except ParameterError as err:
-            return result(err)
-        return result()
+        return validated(check)
 
     def _post_set(self, parameters) -> None:
         if not self._ready:

@@ -202,22 +202,30 @@ def test_transient_after_a_change_against_dop853():
     """A crack and load change mid-revolution, then three revolutions of transient: the
     rest of the first revolution is propagated from the state, the following ones come
     from the per-revolution transient basis (table + basis @ e); both must match
-    solve_ivp."""
-    sim = Simulator(RAW, ['pinion_y_accel'])
+    solve_ivp.  The accelerations show the first part (their transient is over within a
+    revolution); the pinion speed carries the slow speed-controller transient through the
+    basis revolutions, so it is checked there."""
+    sim = Simulator(RAW, ['pinion_y_accel', 'pinion_speed'])
     sim.step(1000)
     sim.update(STEP)
     x0 = sim.state
     phase0 = float(sim._phase(sim.samples))
     out = sim.step(3 * P)
     assert sim._block is not None and sim._block.track is None    # the basis path ran
-    ref, _ = _ref_accel(sim, x0, phase0, out['time_s'])
-    # the transient must be visible, or this test would not test it
-    quasi = Simulator(dict(RAW, **STEP), ['pinion_y_accel'])
+    ref, states = _ref_accel(sim, x0, phase0, out['time_s'])
+    # the transient must be visible, or this test would not test it: the steady state of
+    # the new operating point is far from the reference, in both parts
+    quasi = Simulator(dict(RAW, **STEP), ['pinion_y_accel', 'pinion_speed'])
     quasi.step(1000)
-    steady = quasi.step(3 * P)['pinion_y_accel']
-    assert _rel_rms_error(steady, ref) > 1e-3
+    steady = quasi.step(3 * P)
+    basis = slice(P - 1000, None)             # the revolutions after the first
+    speed_ref = states[:, 10] + sim.model.dyn.omega
+    assert _rel_rms_error(steady['pinion_y_accel'], ref) > 1e-3
+    assert _rel_rms_error(steady['pinion_speed'][basis], speed_ref[basis]) > 1e-3
     err = _rel_rms_error(out['pinion_y_accel'], ref)
     assert err < 1e-4, err
+    err = _rel_rms_error(out['pinion_speed'][basis], speed_ref[basis])
+    assert err < 1e-5, err
 
 
 def test_state_inside_a_transient_revolution_against_dop853():
@@ -228,6 +236,7 @@ def test_state_inside_a_transient_revolution_against_dop853():
     sim.update(STEP)
     sim.step(P + 300)                       # inside the next (basis) revolution
     assert sim._block.track is None
+    orbit = sim.model.state_at(float(sim._phase(sim.samples)))[:12]   # without transient
     x_mid = sim.state
     sim2 = Simulator(RAW, ['pinion_y_accel'])
     sim2.step(1000)
@@ -236,9 +245,11 @@ def test_state_inside_a_transient_revolution_against_dop853():
     phase0 = float(sim2._phase(sim2.samples))
     times = np.arange(P + 301) / FS
     states, _ = solve_reference(sim2.model.dyn, x0, phase0, times)
-    dev = np.abs(states[P + 300] - states[0])
-    assert np.max(dev / (np.abs(states).max(axis=0) + 1e-30)) > 1e-3   # it moved
-    err = np.abs(x_mid - states[P + 300]) / (np.abs(states).max(axis=0) + 1e-30)
+    scale = np.abs(states).max(axis=0) + 1e-30
+    # the transient is still there: the state is not the periodic orbit's, so a state
+    # rebuilt from the wrong start (or the orbit itself) would fail below
+    assert np.max(np.abs(states[P + 300] - orbit) / scale) > 1e-3
+    err = np.abs(x_mid - states[P + 300]) / scale
     # 1e-5 of the largest value (the rotations' slow drift under the speed controller:
     # the same as on the propagated path); the outputs need 1e-2
     assert np.max(err) < 1e-4, np.max(err)
@@ -295,6 +306,24 @@ def test_contact_loss_fallback_against_dop853():
     ref, _ = _ref_accel(sim, x0, phase0, out['time_s'])
     err = _rel_rms_error(out['pinion_y_accel'], ref)
     assert err < 1e-3, err                                 # requirement: 1 %
+
+
+def test_contact_loss_in_a_whole_revolution_against_dop853():
+    """The load drop just before a revolution ends: the contact loss falls in the next,
+    whole revolution, where the basis path must see it (its contact check) and hand the
+    revolution to the piecewise integration."""
+    sim = Simulator(RAW, channels=['pinion_y_accel', 'mesh_force'])
+    sim.step(P - 5)
+    sim.update({'load_torque_nm': 2.0})
+    x0 = sim.state
+    phase0 = float(sim._phase(sim.samples))
+    out = sim.step(5 + P)
+    whole = slice(5, None)
+    assert np.mean(out['mesh_force'][whole] == 0.0) > 0.01   # loss in the whole revolution
+    assert np.all(out['mesh_force'] >= 0.0)                  # teeth cannot pull
+    ref, _ = _ref_accel(sim, x0, phase0, out['time_s'])
+    err = _rel_rms_error(out['pinion_y_accel'][whole], ref[whole])
+    assert err < 1e-3, err                                   # requirement: 1 %
 
 
 def test_resonance_contact_loss_against_dop853():

@@ -256,7 +256,7 @@ def order_wave(order: int, amp: float, phase: float = 0.0) -> np.ndarray:
     return amp * np.cos(2 * np.pi * order * np.arange(P) / P + phase)
 
 
-def test_streaming_resampler_is_the_cubic_spline_with_margins():
+def test_streaming_resampler_is_the_cubic_spline_with_margins(monkeypatch):
     """With samples beyond both ends of the wanted angles (a stream), the resampler is
     the time-grid spline (scipy.ndimage); at constant speed it must be the interpolating
     cubic spline in angle (CubicSpline) to 1e-8, and under a speed ramp it must be at
@@ -266,7 +266,12 @@ def test_streaming_resampler_is_the_cubic_spline_with_margins():
     fs, n, spr = 51200.0, 12 * 1536, 1536
     x = rng.standard_normal(n)
     a = 2 * math.pi * np.arange(n) / spr + 0.3
-    got = ind._resample(x, a, 1, 10, 2048, 'cubic', pad=16)
+
+    def no_spline(*_args, **_kw):
+        raise AssertionError('the streaming path must not fall back to CubicSpline')
+    with monkeypatch.context() as m:                 # the fast path, not the fallback
+        m.setattr(ind, 'CubicSpline', no_spline)
+        got = ind._resample(x, a, 1, 10, 2048, 'cubic', pad=16)
     theta = (2 * math.pi * np.arange(1, 10)[:, None]
              + 2 * math.pi * np.arange(2048) / 2048).ravel()
     want = CubicSpline(a, x)(theta).reshape(9, 2048)
@@ -277,7 +282,9 @@ def test_streaming_resampler_is_the_cubic_spline_with_margins():
     a = w0 * t + 0.5 * dw * t * t
     sig = np.sin(2 * math.pi * 3000.0 * t)
     r_end = int(a[-17] // (2 * math.pi))
-    got = ind._resample(sig, a, 1, r_end, 2048, 'cubic', pad=16)
+    with monkeypatch.context() as m:
+        m.setattr(ind, 'CubicSpline', no_spline)
+        got = ind._resample(sig, a, 1, r_end, 2048, 'cubic', pad=16)
     theta = (2 * math.pi * np.arange(1, r_end)[:, None]
              + 2 * math.pi * np.arange(2048) / 2048).ravel()
     t_true = (-w0 + np.sqrt(w0 * w0 + 2 * dw * theta)) / dw
