@@ -27,6 +27,11 @@ at any sample.
 
 Plain script: ``python bench/bench_monitor.py [--seconds 30] [--trials 8]``; extra
 ``-p name:=value`` arguments go to the monitor.  Exit code 1 if a limit is exceeded.
+
+Side by side: ``--baseline-tree DIR`` runs a second monitor from another copy of the
+package (``git worktree add /tmp/base <commit>``, or ``git archive <commit> gear_vib_sim |
+tar -x -C DIR``) on the same stream over the same seconds, and prints its CPU and the
+ratio: on a noisy machine the only comparison of two versions that means something.
 """
 from __future__ import annotations
 
@@ -188,6 +193,8 @@ def main() -> int:
     parser.add_argument('--noise', type=float, default=20.0, help='noise_accel_mps2')
     parser.add_argument('-p', dest='params', action='append', default=[],
                         help='monitor parameter name:=value')
+    parser.add_argument('--baseline-tree', type=Path, default=None,
+                        help='a second copy of the package to run side by side')
     args = parser.parse_args()
     ms = core_cost(args.noise)
     print(f'core alone (Monitor.on_message, no ROS, hot loop): {ms:.3f} ms per message = '
@@ -202,6 +209,17 @@ def main() -> int:
                            text=True)
     bare = subprocess.Popen([sys.executable, '-c', BARE, f'{NS}/vibration'], cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    base = None
+    if args.baseline_tree is not None:
+        tree = args.baseline_tree.resolve()
+        base_args = ['--ros-args', '-r', f'__ns:={NS}_baseline', '-r',
+                     f'vibration:={NS}/vibration']
+        for p in holds + args.params:
+            base_args += ['-p', p]
+        base = subprocess.Popen([sys.executable, '-m', 'gear_vib_sim.monitor_node',
+                                 *base_args], cwd=tree,
+                                env={**os.environ, 'PYTHONPATH': str(tree)},
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init()
     node = rclpy.create_node('bench_monitor')
     ex = SingleThreadedExecutor()
@@ -210,6 +228,9 @@ def main() -> int:
     alarms: list[tuple[float, DiagnosticStatus]] = []
     node.create_subscription(Float64MultiArray, f'{NS}/indicators/all',
                              lambda m: frames.append(time.monotonic()), RELIABLE)
+    base_frames: list[float] = []
+    node.create_subscription(Float64MultiArray, f'{NS}_baseline/indicators/all',
+                             lambda m: base_frames.append(time.monotonic()), RELIABLE)
     node.create_subscription(
         DiagnosticStatus, f'{NS}/alarm',
         lambda m: alarms.append((node.get_clock().now().nanoseconds * 1e-9, m)), RELIABLE)
@@ -229,7 +250,7 @@ def main() -> int:
     code = 0
     try:
         start = time.monotonic()
-        while stream.pub.get_subscription_count() < 2:
+        while stream.pub.get_subscription_count() < 2 + (base is not None):
             ex.spin_once(timeout_sec=0.05)
             if time.monotonic() - start > 30:
                 raise RuntimeError('the monitor did not subscribe within 30 s')
@@ -240,9 +261,11 @@ def main() -> int:
         run_for(2.0)
         n0, cpu0, s0, th0 = len(frames), proc_cpu(mon.pid), stream.n, thread_cpu(mon.pid)
         bare0 = proc_cpu(bare.pid)
+        base0 = (proc_cpu(base.pid), len(base_frames)) if base is not None else None
         run_for(args.seconds)
         cpu1, s1, n1, th1 = proc_cpu(mon.pid), stream.n, len(frames), thread_cpu(mon.pid)
         bare1 = proc_cpu(bare.pid)
+        base1 = (proc_cpu(base.pid), len(base_frames)) if base is not None else None
         stream_s = (s1 - s0) / FS
         revs = stream_s * SHAFT_HZ
         cpu = (cpu1 - cpu0) / stream_s
@@ -255,6 +278,11 @@ def main() -> int:
         print(f'  beside it, a bare rclpy subscriber taking the same messages: '
               f'{100 * bare_cpu:.2f} %; what the monitor adds to it: '
               f'{100 * (cpu - bare_cpu):.2f} %')
+        if base is not None:
+            base_cpu = (base1[0] - base0[0]) / stream_s
+            print(f'  beside it, the baseline tree {args.baseline_tree}: {100 * base_cpu:.2f} % '
+                  f'({base1[1] - base0[1]} frames); this code / baseline = '
+                  f'{cpu / base_cpu:.2f}')
         busy = sorted(((v - th0.get(k, 0.0), k) for k, v in th1.items()), reverse=True)
         print('  by thread: ' + ', '.join(f'{k} {100 * v / stream_s:.2f} %'
                                           for v, k in busy if v > 0))
@@ -308,6 +336,9 @@ def main() -> int:
     finally:
         bare.kill()
         bare.wait()
+        if base is not None:
+            base.kill()
+            base.wait()
         mon.send_signal(2)
         try:
             _, err = mon.communicate(timeout=10)

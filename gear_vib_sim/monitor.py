@@ -529,6 +529,48 @@ class InputChecker:
         self._continue(t, a)
         return Verdict(True)
 
+    def check_continuous(self, t: np.ndarray, a: np.ndarray, x: np.ndarray,
+                         starts: np.ndarray, ends: np.ndarray) -> bool:
+        """Accept several messages, concatenated, in one pass if each continues the
+        segment cleanly, so that :meth:`check` would accept each in turn with no bad-input
+        kind; then advance the state as those calls would and return True.  Otherwise
+        change nothing and return False (the caller checks them one by one).
+
+        Message k is ``[starts[k], ends[k])``.  The conditions are those of :meth:`check`,
+        taken over the whole concatenation where that is stricter (a step between two
+        messages must pass the test of a step inside one): every sample finite, time and
+        angle increasing, no step above ``_GAP_PERIODS`` times the smallest, each message's
+        sample rate within the tolerance of the segment's, each first sample 0.5 to
+        ``_GAP_PERIODS`` sample periods after the previous message's last.
+        """
+        if self._t_end is None or t.size < 2:
+            return False
+        if not math.isfinite(float(t.sum()) + float(a.sum()) + float(x.sum())):
+            return False
+        dt = np.diff(t)
+        dt_min, dt_max = float(dt.min()), float(dt.max())
+        if not dt_min > 0.0 or dt_max > _GAP_PERIODS * dt_min:
+            return False
+        if not (float(np.diff(a).min()) > 0.0 and a[0] > self._a_end):
+            return False
+        last = ends - 1
+        if np.any(last - starts < 1):
+            return False
+        span = t[last] - t[starts]
+        fs = (last - starts) / span
+        tol = _RATE_TOLERANCE + 4.0 * np.spacing(np.abs(t[last])) / span
+        if np.any(np.abs(fs / self.sample_rate_hz - 1.0) > tol):
+            return False
+        period = 1.0 / self.sample_rate_hz
+        steps = t[starts] - np.concatenate(([self._t_end], t[last[:-1]]))
+        if not (float(steps.min()) >= 0.5 * period
+                and float(steps.max()) <= _GAP_PERIODS * period):
+            return False
+        self.samples_per_message = int(ends[-1] - starts[-1])
+        self._firsts.extend(t[starts[-self._firsts.maxlen:]].tolist())
+        self._continue_to(float(t[-1]), float(a[-1]))
+        return True
+
     def _behind(self, t, a, fs, period) -> Verdict:
         if any(abs(t[0] - f) < 0.5 * period for f in self._firsts):
             return Verdict(False, kinds=('duplicate',),
@@ -554,9 +596,12 @@ class InputChecker:
         return Verdict(True, True, kinds, reason)
 
     def _continue(self, t, a) -> None:
-        self._t_end = float(t[-1])
-        self._a_end = float(a[-1])
         self._firsts.append(float(t[0]))
+        self._continue_to(float(t[-1]), float(a[-1]))
+
+    def _continue_to(self, t_end: float, a_end: float) -> None:
+        self._t_end = t_end
+        self._a_end = a_end
         self._behind_end = None
         self._behind_count = 0
 
@@ -615,6 +660,7 @@ class Monitor:
         self._input_level = Level.OK
         self._t_max = -math.inf
         self._columns: tuple | None = None
+        self._layout: tuple | None = None     # the last layout that decoded
         self.checker = InputChecker()
         self._build()
 
@@ -678,23 +724,19 @@ class Monitor:
         self._wall_msg = wall_now
         c = self.config
         try:
-            block = layout.decode(dim_labels, dim_sizes, dim_strides, data_offset, data)
+            block = self._decode(dim_labels, dim_sizes, dim_strides, data_offset, data)
             if block.n < 2:
                 raise layout.LayoutError(f'{block.n} samples: need at least 2')
         except layout.LayoutError as err:
             return self._bad('layout', str(err), wall_now, t_now)
-        key = (block.labels, c.channel, c.shaft_channel)
-        if self._columns is None or self._columns[0] != key:   # labels rarely change
+        columns = self._find_columns(block)
+        if columns is None:
             lx, la = block.find(c.channel), block.find(c.shaft_channel)
-            if lx is None or la is None:
-                missing = ', '.join(n for n, lbl in ((c.channel, lx), (c.shaft_channel, la))
-                                    if lbl is None)
-                return self._bad('missing_channel', f'no {missing} channel in '
-                                 f'[{", ".join(block.labels)}]', wall_now, t_now)
-            self._columns = (key, block.labels.index(layout.TIME), block.labels.index(la),
-                             block.labels.index(lx))
-            self._channel_unit = layout.split_label(lx)[1]
-        _, it, ia, ix = self._columns
+            missing = ', '.join(n for n, lbl in ((c.channel, lx), (c.shaft_channel, la))
+                                if lbl is None)
+            return self._bad('missing_channel', f'no {missing} channel in '
+                             f'[{", ".join(block.labels)}]', wall_now, t_now)
+        it, ia, ix = columns
         d = block.data
         t = np.ascontiguousarray(d[:, it])
         a = np.ascontiguousarray(d[:, ia])
@@ -734,6 +776,111 @@ class Monitor:
                 transitions += self.bank.update(frame.values, frame.t_s)
         transitions += self._input_transition(wall_now, t_now)
         return Update(frames, transitions, verdict.kinds, verdict.reason)
+
+    def on_messages(self, messages: Sequence[tuple], wall_now: float,
+                    t_now: float) -> Update:
+        """Process messages that arrived together, each the tuple of :meth:`on_message`'s
+        first five arguments: the same frames, transitions, counters and state as
+        :meth:`on_message` on each in turn.
+
+        When they continue the stream cleanly (the usual case: same layout as the last
+        message, no bad input, no new segment, the shaft above ``min_speed_rpm``) the
+        per-message work (column copies, input checks, input status) is done once for
+        the whole batch; else each goes through :meth:`on_message`.  ``bad`` lists the
+        bad-input kinds of every message, ``reason`` is the first one's.
+        """
+        upd = self._continuous(messages, wall_now, t_now) if len(messages) > 1 else None
+        if upd is not None:
+            return upd
+        frames: list[Frame] = []
+        transitions: list[Transition] = []
+        bad: tuple[str, ...] = ()
+        reason = ''
+        for m in messages:
+            u = self.on_message(*m, wall_now, t_now)
+            frames += u.frames
+            transitions += u.transitions
+            if u.bad and not bad:
+                reason = u.reason
+            bad += u.bad
+        return Update(frames, transitions, bad, reason)
+
+    def _continuous(self, messages: Sequence[tuple], wall_now: float,
+                    t_now: float) -> Update | None:
+        """:meth:`on_messages` for a clean batch, or None (nothing changed) when any of
+        its messages needs :meth:`on_message`."""
+        c = self.config
+        if self._slow or self._columns is None:
+            return None
+        blocks = []
+        for m in messages:
+            try:
+                block = self._decode(*m)
+            except layout.LayoutError:
+                return None
+            if self._columns[0] != (block.labels, c.channel, c.shaft_channel):
+                return None
+            blocks.append(block)
+        it, ia, ix = self._columns[1:]
+        t, a, x = (np.concatenate([b.data[:, i] for b in blocks]) for i in (it, ia, ix))
+        ends = np.cumsum([b.n for b in blocks])
+        starts = ends - np.array([b.n for b in blocks])
+        last = ends - 1
+        with np.errstate(all='ignore'):
+            speeds = 60.0 * (a[last] - a[starts]) / (2.0 * math.pi * (t[last] - t[starts]))
+        if not float(speeds.min()) >= c.min_speed_rpm:
+            return None
+        if not self.checker.check_continuous(t, a, x, starts, ends):
+            return None
+        n = len(blocks)
+        self.received += n
+        self.accepted += n
+        self._wall_msg = self._wall_ok = wall_now
+        self._stale = False
+        frames: list[Frame] = []
+        transitions: list[Transition] = []
+        for k in range(n):
+            self._speed_rpm = float(speeds[k])
+            i, j = int(starts[k]), int(ends[k])
+            frame = self.engine.push(t[i:j], a[i:j], x[i:j])
+            if frame is not None:
+                frames.append(frame)
+                self.last_frame = frame
+                self.updates += 1
+                self._t_max = max(self._t_max, frame.t_s)
+                transitions += self.bank.update(frame.values, frame.t_s)
+            if k == 0:       # the level cannot change again at this wall time
+                transitions += self._input_transition(wall_now, t_now)
+        return Update(frames, transitions)
+
+    def _decode(self, dim_labels: Sequence[str], dim_sizes: Sequence[int],
+                dim_strides: Sequence[int], data_offset: int, data: Any) -> layout.Block:
+        """:func:`gear_vib_sim.channel_layout.decode`, without parsing the labels again
+        when the layout is the last one that decoded (only the data length can differ)."""
+        key = (tuple(dim_labels), tuple(dim_sizes), tuple(dim_strides))
+        known = self._layout
+        if known is not None and known[0] == key and data_offset == 0:
+            arr = np.asarray(data, dtype=float)
+            n, c = key[1]
+            if arr.size == n * c:
+                return layout.Block(known[1], arr.reshape(n, c))
+        block = layout.decode(dim_labels, dim_sizes, dim_strides, data_offset, data)
+        self._layout = (key, block.labels)
+        return block
+
+    def _find_columns(self, block: layout.Block) -> tuple[int, int, int] | None:
+        """Columns of time, shaft angle and the watched channel, or None if one is
+        missing; remembered for the block's labels (they rarely change)."""
+        c = self.config
+        key = (block.labels, c.channel, c.shaft_channel)
+        if self._columns is None or self._columns[0] != key:
+            lx, la = block.find(c.channel), block.find(c.shaft_channel)
+            if lx is None or la is None:
+                return None
+            self._columns = (key, block.labels.index(layout.TIME), block.labels.index(la),
+                             block.labels.index(lx))
+            self._channel_unit = layout.split_label(lx)[1]
+        return self._columns[1:]
 
     def _count(self, kind: str, reason: str, wall_now: float) -> None:
         self.counters[kind] += 1

@@ -115,6 +115,13 @@ def _fmt(v: float) -> str:
     return f'{v:.6g}' if v is not None else 'off'
 
 
+def _fields(msg: Float64MultiArray) -> tuple:
+    """A vibration message as the fields :meth:`Monitor.on_message` takes."""
+    dims = msg.layout.dim
+    return ([d.label for d in dims], [d.size for d in dims], [d.stride for d in dims],
+            msg.layout.data_offset, msg.data)
+
+
 def _array_message(dims: list[tuple[str, int]], rows: list[float]) -> Float64MultiArray:
     msg = Float64MultiArray()
     n_cols = dims[1][1]
@@ -197,23 +204,23 @@ class MonitorNode(Node):
     def _on_vibration(self, msg: Float64MultiArray) -> None:
         """Process the message and whatever else is queued already: one executor wake-up
         per batch (rclpy's executor costs about 0.5 ms per wake-up, more than the work)."""
-        clocks = time.monotonic(), self._now()
-        self._process(msg, *clocks)
-        self.drain(clocks)
+        self.drain(first=msg)
 
-    def drain(self, clocks: tuple[float, float] | None = None) -> None:
+    def drain(self, first: Float64MultiArray | None = None) -> None:
         """Process the vibration messages already queued (from the callback, the timer
-        and :func:`spin_batched`'s wake-ups without the executor); the wall and ROS clocks
-        are read once per batch (a batch takes a few milliseconds)."""
+        and :func:`spin_batched`'s wake-ups without the executor) as one batch
+        (:meth:`Monitor.on_messages`: the checks are done once for a clean batch); the
+        wall and ROS clocks are read once per batch."""
         sub = self._sub
+        batch = [] if first is None else [_fields(first)]
         for _ in range(MAX_BATCH):
             with sub.handle:
                 taken = sub.handle.take_message(sub.msg_type, sub.raw)
             if taken is None:
                 break
-            if clocks is None:
-                clocks = time.monotonic(), self._now()
-            self._process(taken[0], *clocks)
+            batch.append(_fields(taken[0]))
+        if batch:
+            self._process(batch, time.monotonic(), self._now())
 
     def message_period_s(self) -> float:
         """Stream time per input message (from the checker; 20 ms before the first)."""
@@ -221,11 +228,8 @@ class MonitorNode(Node):
         n, fs = ks.samples_per_message, ks.sample_rate_hz
         return n / fs if n and fs > 0 else 0.02
 
-    def _process(self, msg: Float64MultiArray, wall_now: float, t_now: float) -> None:
-        dims = msg.layout.dim
-        upd = self._monitor.on_message([d.label for d in dims], [d.size for d in dims],
-                                       [d.stride for d in dims], msg.layout.data_offset,
-                                       msg.data, wall_now, t_now)
+    def _process(self, batch: list[tuple], wall_now: float, t_now: float) -> None:
+        upd = self._monitor.on_messages(batch, wall_now, t_now)
         for frame in upd.frames:
             self._publish_frame(frame)
         if upd.bad:

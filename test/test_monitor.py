@@ -480,3 +480,168 @@ def test_the_raw_buffer_stays_within_a_window_and_an_update():
         eng.push(t, a, x)
         sizes.append(eng._n_raw)
     assert max(sizes[100:]) <= (c.window_revs + c.update_revs + 2) * per_rev + 2048
+
+
+# -- batches ---------------------------------------------------------------------------------
+def _eventful_stream():
+    """Messages with every kind of bad input, a speed change, a small and a large
+    sample-rate change, a stopped shaft, shorter blocks and a fault that raises alarms:
+    what a batch may straddle.  Returns the messages and the indices of the events."""
+    healthy = tone({30: 1.0, 31: 0.05, 60: 0.3}, noise=0.05, seed=3)
+    cracked = tone({30: 1.0, 29: 0.6, 31: 0.6, 60: 0.3, 7: 0.4}, noise=0.3, seed=4)
+    s = Stream(healthy)
+    msgs = [s.next() for _ in range(70)]
+    events = []
+
+    def event(*ms):
+        events.append(len(msgs))
+        msgs.extend(ms)
+
+    def normal(k, **kw):
+        msgs.extend(s.next(**kw) for _ in range(k))
+
+    def rate(fs):                         # time continues at the new rate
+        t_next = s.t0 + s.n / s.fs
+        s.fs = fs
+        s.t0 = t_next - s.n / s.fs
+
+    s.skip(300)
+    event(s.next())                       # gap between messages
+    normal(12)
+    dup = s.next()
+    msgs.append(dup)
+    event(dup)
+    normal(6)
+    older, newer = s.next(), s.next()
+    msgs.append(newer)
+    event(older)
+    normal(6)
+    m = list(s.next())
+    m[4] = m[4].copy()
+    m[4][3 * 7 + 2] = math.nan
+    event(tuple(m))
+    m = s.next()
+    event((['samples'], m[1][:1], m[2][:1], 0, m[4]))
+    event((['samples', 'time_s,pinion_angle_rad,gear_y_accel_mps2'], *m[1:]))
+    normal(10)
+    rows = s.next()[4].reshape(-1, 3).copy()
+    rows[600:, 0] += 3.0 / FS             # a gap inside a message
+    event(message(rows))
+    normal(6)
+    event(s.next(rpm=1500.0))
+    for k in range(30):                   # a ramp: every message at another speed
+        msgs.append(s.next(rpm=1500.0 + 10.0 * k))
+    event(s.next(n=700))
+    normal(12, n=700)
+    rate(FS * 1.01)                       # within every step test, not the rate test
+    event(s.next())
+    normal(8)
+    rate(25600.0)
+    event(s.next(n=512))
+    normal(8, n=512)
+    rate(FS)
+    event(s.next())
+    normal(6)
+    rows = s.next()[4].reshape(-1, 3).copy()
+    rows[:, 1] -= 20.0
+    event(message(rows))
+    normal(8)
+    event(s.next(rpm=10.0))
+    normal(3, rpm=10.0)
+    event(s.next(rpm=RPM))
+    normal(30)
+    event(s.next(signal=cracked))
+    normal(60, signal=cracked)
+    event(s.next(signal=healthy))
+    normal(80, signal=healthy)
+    return msgs, events
+
+
+def _partitions(n, events, seed):
+    """Batch sizes: random (1..8); every event first, last, third in its batch."""
+    rng = np.random.default_rng(seed)
+    rand = []
+    while sum(rand) < n:
+        rand.append(int(min(rng.integers(1, 9), n - sum(rand))))
+    out = [rand]
+    for shift in (0, -1, 2):
+        cuts = sorted({0, n, *(min(max(e - shift, 0), n) for e in events)})
+        sizes = []
+        for a, b in zip(cuts, cuts[1:]):
+            while b - a > 8:
+                sizes.append(5)
+                a += 5
+            sizes.append(b - a)
+        out.append(sizes)
+    return out
+
+
+def _run(msgs, sizes, batched):
+    """Feed ``msgs`` in batches of ``sizes`` (each batch at the wall time of its last
+    message, one tick after it); what the monitor gave, its state after each batch, and
+    what it holds at the end."""
+    mon = Monitor(config(baseline_revs=10, bad_input_hold_s=0.3,
+                         **{'alarms.rms.hold_s': 0.05}), 0.0)
+    frames, trs, states = [], [], []
+    i = 0
+    for size in sizes:
+        batch = msgs[i:i + size]
+        i += size
+        wall = 0.02 * i
+        if batched:
+            u = mon.on_messages(batch, wall, wall)
+            frames += u.frames
+            trs += u.transitions
+        else:
+            f, t = feed(mon, batch, wall)
+            frames += f
+            trs += t
+        trs += mon.tick(wall, wall)
+        states.append((mon.input_level(wall), mon.received, mon.accepted,
+                       mon.checker.samples_per_message, mon.checker.sample_rate_hz,
+                       mon.engine.total_revs, mon.engine.revs_in_window))
+    assert i == len(msgs)
+    held = (dict(mon.counters), mon.non_finite_samples, mon.checker.restarts,
+            mon.updates, mon.bank.levels(), mon.statuses(0.02 * i))
+    return frames, trs, states, held
+
+
+@pytest.mark.parametrize('seed', [0, 1])
+def test_a_batch_gives_what_its_messages_give_one_by_one(seed, monkeypatch):
+    msgs, events = _eventful_stream()
+    for sizes in _partitions(len(msgs), events, seed):
+        ref_frames, ref_trs, ref_states, ref_held = _run(msgs, sizes, batched=False)
+        # the stream exercises what it should: every bad-input kind, frames, alarms
+        assert all(ref_held[0][k] >= 1 for k in BAD_INPUT), ref_held[0]
+        assert len(ref_frames) > 25
+        raised = {t.name for t in ref_trs if t.to_level in (Level.WARN, Level.ERROR)}
+        assert raised - {Monitor.INPUT}, raised
+        assert any(t.name == Monitor.INPUT and t.to_level == Level.OK for t in ref_trs)
+
+        one_by_one = Monitor.on_message
+        calls = []
+        with monkeypatch.context() as mp:
+            mp.setattr(Monitor, 'on_message',
+                       lambda self, *a: calls.append(1) or one_by_one(self, *a))
+            frames, trs, states, held = _run(msgs, sizes, batched=True)
+        assert len(calls) < 0.6 * len(msgs), 'the batch path was hardly ever taken'
+        assert len(frames) == len(ref_frames)
+        for f, g in zip(frames, ref_frames):
+            assert (f.t_s, f.t_start_s, f.speed_rpm, f.revs, f.end_rev) == (
+                g.t_s, g.t_start_s, g.speed_rpm, g.revs, g.end_rev)
+            assert repr(f.values) == repr(g.values)          # bit for bit, NaN where NaN
+            assert np.array_equal(f.sidebands, g.sidebands)
+        assert repr(trs) == repr(ref_trs)
+        for k, (a, b) in enumerate(zip(states, ref_states)):
+            assert repr(a) == repr(b), f'after batch {k} ({sum(sizes[:k + 1])} messages)'
+        assert repr(held) == repr(ref_held)
+
+
+def test_a_clean_batch_is_checked_as_one(monkeypatch):
+    mon, s = _fresh()
+    monkeypatch.setattr(Monitor, 'on_message', None)     # any per-message call fails
+    n = mon.updates
+    for _ in range(20):
+        u = mon.on_messages([s.next() for _ in range(5)], 0.0, 0.0)
+        assert not u.bad
+    assert mon.updates > n and mon.checker.samples_per_message == 1024
