@@ -312,20 +312,22 @@ def _lerp(a: FloatArray, x: FloatArray, theta: FloatArray) -> FloatArray:
 
 def _bspline3(coef: FloatArray, pos: FloatArray) -> FloatArray:
     """Cubic B-spline with coefficients ``coef`` (unit knot spacing) at positions ``pos``
-    with 1 <= pos <= coef.size - 3: the four uniform cubic B-spline weights of the
-    fractional part (what ndimage.map_coordinates(order=3) computes, here vectorised,
-    ~3x faster for a 1-D signal)."""
+    with 1 <= pos <= coef.size - 3 (what ndimage.map_coordinates(order=3) computes, here
+    vectorised, ~3x faster for a 1-D signal).
+
+    With ``c0..c3`` the coefficients at ``i - 1 .. i + 2`` (``i = floor(pos)``) and
+    ``u = pos - i``, the sum of ``c_k`` times the four uniform cubic B-spline weights
+    ``(1-u)^3/6, (3u^3 - 6u^2 + 4)/6, (-3u^3 + 3u^2 + 3u + 1)/6, u^3/6`` is evaluated as
+    the cubic in ``u`` it is (Horner's scheme; a quarter fewer array passes).
+    """
     i = pos.astype(np.intp)
     u = pos - i
-    v = 1.0 - u
-    u2 = u * u
-    u3 = u2 * u
-    w0 = v * v * v / 6.0
-    w1 = (3.0 * u3 - 6.0 * u2 + 4.0) / 6.0
-    w2 = (-3.0 * u3 + 3.0 * u2 + 3.0 * u + 1.0) / 6.0
-    w3 = u3 / 6.0
-    return (coef.take(i - 1) * w0 + coef.take(i) * w1 + coef.take(i + 1) * w2
-            + coef.take(i + 2) * w3)
+    c0, c1, c2, c3 = coef.take(i - 1), coef.take(i), coef.take(i + 1), coef.take(i + 2)
+    k0 = (c0 + 4.0 * c1 + c2) * (1.0 / 6.0)
+    k1 = (c2 - c0) * 0.5
+    k2 = (c0 + c2) * 0.5 - c1
+    k3 = (c3 - c0) * (1.0 / 6.0) + (c1 - c2) * 0.5
+    return k0 + u * (k1 + u * (k2 + u * k3))
 
 
 def _resample(x: FloatArray, a: FloatArray, r_first: int, r_end: int, points: int,

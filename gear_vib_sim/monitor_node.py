@@ -6,7 +6,7 @@
 Subscribes to ``vibration`` (std_msgs/Float64MultiArray, the contract of
 :mod:`gear_vib_sim.channel_layout`; best-effort QoS, so it hears best-effort and reliable
 publishers) and publishes, every update of the rolling windows (every ``update_revs``
-revolutions of the watched shaft):
+revolutions of the watched shaft; each of these topics only while someone subscribes):
 
 * ``indicators/<name>`` (std_msgs/Float64, one number per topic for plotting tools):
   ``rms``, ``residual_rms`` and ``sideband_h<h>`` in the watched channel's unit (m/s^2 for
@@ -240,7 +240,7 @@ class MonitorNode(Node):
     def _publish_frame(self, f: Frame) -> None:
         unit = self._monitor.channel_unit
         msg = Float64()
-        for name, value in f.values.items():   # one topic per number: only if listened to
+        for name, value in f.values.items():   # every topic only if listened to
             pub = self._pubs[name]
             if pub.get_subscription_count():
                 msg.data = value
@@ -248,6 +248,19 @@ class MonitorNode(Node):
         if self._speed_pub.get_subscription_count():
             msg.data = f.speed_rpm
             self._speed_pub.publish(msg)
+        if self._all_pub.get_subscription_count():
+            self._publish_all(f, unit)
+        if self._sb_pub.get_subscription_count():
+            c = self._monitor.config
+            n = c.n_sidebands
+            sb = f.sidebands
+            self._sb_pub.publish(_array_message(
+                [('harmonics:' + ','.join(str(h) for h in c.harmonics), sb.shape[0]),
+                 ('sideband_order:' + ','.join(str(k) for k in range(-n, n + 1)),
+                  sb.shape[1])],
+                sb.ravel().tolist()))
+
+    def _publish_all(self, f: Frame, unit: str) -> None:
         key = (tuple(f.values), unit)
         if self._all_labels[0] != key:        # the same names and unit frame after frame
             labels = ['time_s', 'window_start_s', 'speed_rpm', 'revolutions']
@@ -260,13 +273,6 @@ class MonitorNode(Node):
         row = [f.t_s, f.t_start_s, f.speed_rpm, float(f.revs), *f.values.values()]
         self._all_pub.publish(_array_message([(layout.SAMPLES_LABEL, 1), (text, n_labels)],
                                              row))
-        c = self._monitor.config
-        n = c.n_sidebands
-        sb = f.sidebands
-        self._sb_pub.publish(_array_message(
-            [('harmonics:' + ','.join(str(h) for h in c.harmonics), sb.shape[0]),
-             ('sideband_order:' + ','.join(str(k) for k in range(-n, n + 1)), sb.shape[1])],
-            sb.ravel().tolist()))
 
     # -- clock and diagnostics ------------------------------------------------------------
     def _on_period(self) -> None:

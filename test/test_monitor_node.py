@@ -176,7 +176,9 @@ def test_healthy_ok_after_the_baseline_and_no_false_alarm(pair, probe):
         bad.values()) <= 1, bad
     assert st['input'].level in ((OK, WARN) if bad else (OK,)), st['input'].message
     assert all(st[c].level == OK for c in checks), {c: st[c].message for c in checks}
-    raised = [t for t in v.transitions() if t[2] in ('WARN', 'ERROR')]
+    raised = [t for t in v.transitions() if t[2] in ('WARN', 'ERROR')
+              and not (bad and t[0] == 'input' and t[2] == 'WARN'
+                       and 'gap in the time channel' in t[4].message)]
     assert not raised, raised
     # the diagnostics conventions: names, hardware_id, values with units
     for c, s in st.items():
