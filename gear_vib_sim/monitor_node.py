@@ -66,7 +66,8 @@ from .params import ALL_SPECS  # noqa: E402
 from .node_main import run_node  # noqa: E402
 from .ros_params import coerce_integers, descriptor, result, validated  # noqa: E402
 
-__all__ = ['MonitorNode', 'MonitorView', 'main', 'pin_blas_threads', 'spin_batched']
+__all__ = ['MonitorNode', 'MonitorView', 'keep_freed_memory', 'main', 'pin_blas_threads',
+           'spin_batched']
 
 INPUT_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.BEST_EFFORT,
                        history=HistoryPolicy.KEEP_LAST)
@@ -75,7 +76,7 @@ RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 ALARM_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                        history=HistoryPolicy.KEEP_LAST)
 WAKE_PERIOD_S = 0.1      # main(): wake-up period (up to twice that to meet an update)
-SERVE_PERIOD_S = 0.3     # main(): timers and services are served this often
+SERVE_PERIOD_S = 0.3     # main(): timers and services are served this often (+ <= 0.2 s)
 MAX_BATCH = 1000         # messages processed per wake-up at most
 # No QoS-event handlers on the indicator publishers: each one is a waitable that rclpy's
 # executor visits on every wake-up (dozens of them cost more CPU than the indicators).
@@ -102,6 +103,25 @@ def pin_blas_threads() -> None:
             if fn is not None:
                 fn(1)
                 break
+
+
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3     # glibc's mallopt parameters (malloc.h)
+
+
+def keep_freed_memory(trim_bytes: int = 64 << 20, mmap_bytes: int = 16 << 20) -> bool:
+    """Let glibc keep freed heap memory for reuse (``mallopt``; False where there is no
+    glibc).  The indicator updates allocate and free a few MB of numpy temporaries ten
+    times a second; by default glibc returns the top of the heap to the system each time
+    and the next update faults the pages in again (several hundred page faults a second
+    in the node, measured).  The heap now keeps up to ``trim_bytes`` free, and blocks
+    below ``mmap_bytes`` come from the heap, not from their own mapping."""
+    try:
+        libc = ctypes.CDLL('libc.so.6')
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    return bool(mallopt(_M_TRIM_THRESHOLD, int(trim_bytes))
+                and mallopt(_M_MMAP_THRESHOLD, int(mmap_bytes)))
 
 
 def _plain(value: Any) -> Any:
@@ -473,8 +493,10 @@ def spin_batched(executor: SingleThreadedExecutor, context, period: float = WAKE
     0.8 ms, more than the messages' processing.  The next wake-up is when the stream will
     have completed the next indicator update (one message period after the stream time
     it needs) if that is within ``2 * period``, else ``period`` later: about one wake-up
-    per update, and batching adds little to an alarm's latency.  A service waits at
-    most ``serve_s``.
+    per update, and batching adds little to an alarm's latency.  The executor's pass
+    waits for such a wake-up instead of waking the process on its own (each wake-up
+    from sleep costs about as much again as the work it does, measured: caches gone),
+    so a service waits at most ``serve_s + 2 * period``.
     """
     next_serve = time.monotonic()
     while context.ok():
@@ -487,16 +509,20 @@ def spin_batched(executor: SingleThreadedExecutor, context, period: float = WAKE
         delay = period
         if node is not None:
             ahead = node.monitor.engine.stream_time_to_update()
+            target = None
             if ahead is not None:        # the message completing the update, then wake
                 target = max(ahead + node.message_period_s(), 0.005)
-                delay = target if target <= 2.0 * period else period
-            delay = min(delay, max(next_serve - time.monotonic(), 0.0) + 1e-3)
+            if target is not None and target <= 2.0 * period:
+                delay = target
+            else:
+                delay = min(period, max(next_serve - time.monotonic(), 0.0) + 1e-3)
         time.sleep(delay)
 
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run gear_vib_sim monitor`` and ``gear-vib monitor``."""
     pin_blas_threads()
+    keep_freed_memory()
     return run_node('monitor', MonitorNode, args,
                     lambda executor, node: spin_batched(executor, node.context, node=node))
 
