@@ -234,6 +234,11 @@ def main() -> int:
     node.create_subscription(
         DiagnosticStatus, f'{NS}/alarm',
         lambda m: alarms.append((node.get_clock().now().nanoseconds * 1e-9, m)), RELIABLE)
+    base_alarms: list[tuple[float, DiagnosticStatus]] = []
+    node.create_subscription(
+        DiagnosticStatus, f'{NS}_baseline/alarm',
+        lambda m: base_alarms.append((node.get_clock().now().nanoseconds * 1e-9, m)),
+        RELIABLE)
     stream = Stream(node, args.noise)
 
     def run_for(seconds: float, until=None) -> bool:
@@ -293,26 +298,38 @@ def main() -> int:
 
         rng = random.Random(1)
         lat: list[float] = []
+        split: dict[str, list[tuple[float, float]]] = {'this code': [], 'baseline': []}
         first_check: dict[str, int] = {}
         for trial in range(args.trials):
             run_for(rng.uniform(0.5, 1.0))
             start = stream.n + BLOCK + rng.randrange(BLOCK)
             stream.fault_from = start
             t_f = stream.time_of(start)
-            k0 = len(alarms)
+            k0, b0 = len(alarms), len(base_alarms)
+
+            def first_raised(record, k):
+                return next(((t, m) for t, m in record[k:]
+                             if m.level in (DiagnosticStatus.WARN, DiagnosticStatus.ERROR)),
+                            None)
 
             def raised():
-                return any(m.level in (DiagnosticStatus.WARN, DiagnosticStatus.ERROR)
-                           and t >= t_f for t, m in alarms[k0:])
+                return first_raised(alarms, k0) is not None and (
+                    base is None or first_raised(base_alarms, b0) is not None)
             if not run_for(5.0, raised):
                 print(f'trial {trial}: no alarm within 5 s')
                 code = 1
                 continue
-            t, m = next((t, m) for t, m in alarms[k0:]
-                        if m.level in (DiagnosticStatus.WARN, DiagnosticStatus.ERROR))
+            t, m = first_raised(alarms, k0)
             lat.append(t - t_f)
             name = m.name.split(': ', 1)[1]
             first_check[name] = first_check.get(name, 0) + 1
+            # latency = window (sample time of the frame's end - first cracked sample)
+            #           + processing (receipt of the alarm - that sample time)
+            for who, rec, k in (('this code', alarms, k0), ('baseline', base_alarms, b0)):
+                got = first_raised(rec, k) if who == 'this code' or base else None
+                if got is not None:
+                    t_end = float({kv.key: kv.value for kv in got[1].values}['time (s)'])
+                    split[who].append((t_end - t_f, got[0] - t_end))
             run_for(1.0)
             stream.fault_from = None
             k1 = len(alarms)
@@ -331,6 +348,14 @@ def main() -> int:
                   'window + one publish period)')
             print('first check to raise: ' + ', '.join(f'{k} ({v}x)'
                                                        for k, v in first_check.items()))
+            for who, pairs in split.items():
+                if pairs:
+                    w, p = zip(*pairs)
+                    print(f'  {who}: window part (end of the alarming frame - first cracked '
+                          f'sample) median {1e3 * statistics.median(w):.0f} ms, max '
+                          f'{1e3 * max(w):.0f} ms; processing part (alarm received - end of '
+                          f'that frame) median {1e3 * statistics.median(p):.0f} ms, max '
+                          f'{1e3 * max(p):.0f} ms')
             if max(lat) >= LATENCY_LIMIT:
                 code = 1
     finally:

@@ -78,6 +78,7 @@ ALARM_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
 WAKE_PERIOD_S = 0.1      # main(): wake-up period (up to twice that to meet an update)
 SERVE_PERIOD_S = 0.3     # main(): timers and services are served this often (+ <= 0.2 s)
 MAX_BATCH = 1000         # messages processed per wake-up at most
+ARRIVAL_SLACK_S = 0.003  # main(): wake this much after a message is due to arrive
 # No QoS-event handlers on the indicator publishers: each one is a waitable that rclpy's
 # executor visits on every wake-up (dozens of them cost more CPU than the indicators).
 _QUIET = {'event_callbacks': PublisherEventCallbacks(use_default_callbacks=False)}
@@ -159,6 +160,7 @@ class MonitorNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('monitor', **kwargs)
         self._ready = False
+        self._received_ns: int | None = None
         self._values = self._declare()
         config = MonitorConfig.from_params(self._values)
         self._monitor = Monitor(config, time.monotonic())
@@ -233,14 +235,24 @@ class MonitorNode(Node):
         wall and ROS clocks are read once per batch."""
         sub = self._sub
         batch = [] if first is None else [_fields(first)]
+        if first is not None:
+            self._received_ns = None           # the executor does not tell when
         for _ in range(MAX_BATCH):
             with sub.handle:
                 taken = sub.handle.take_message(sub.msg_type, sub.raw)
             if taken is None:
                 break
             batch.append(_fields(taken[0]))
+            self._received_ns = taken[1].get('received_timestamp') or None
         if batch:
             self._process(batch, time.monotonic(), self._now())
+
+    def input_age_s(self) -> float:
+        """Seconds since the last vibration message taken arrived (DDS's receive time on
+        the system clock); 0 when not known (taken by the executor, or none yet)."""
+        if self._received_ns is None:
+            return 0.0
+        return max(time.time_ns() - self._received_ns, 0) * 1e-9
 
     def message_period_s(self) -> float:
         """Stream time per input message (from the checker; 20 ms before the first)."""
@@ -491,12 +503,14 @@ def spin_batched(executor: SingleThreadedExecutor, context, period: float = WAKE
     microseconds) and only one per ``serve_s`` goes through the executor (timers,
     services such as set_parameters), since building the executor's wait set costs about
     0.8 ms, more than the messages' processing.  The next wake-up is when the stream will
-    have completed the next indicator update (one message period after the stream time
-    it needs) if that is within ``2 * period``, else ``period`` later: about one wake-up
-    per update, and batching adds little to an alarm's latency.  The executor's pass
-    waits for such a wake-up instead of waking the process on its own (each wake-up
-    from sleep costs about as much again as the work it does, measured: caches gone),
-    so a service waits at most ``serve_s + 2 * period``.
+    have completed the next indicator update (when the message holding the last sample
+    it needs is due, counted from the arrival of the last message, plus
+    :data:`ARRIVAL_SLACK_S`) if that is within
+    ``2 * period``, else ``period`` later: about one wake-up per update, and batching
+    adds little to an alarm's latency (when the stream is late, ``period`` later).  The
+    executor's pass waits for such a wake-up instead of waking the process on its own
+    (each wake-up from sleep costs about as much again as the work it does, measured:
+    caches gone), so a service waits at most ``serve_s + 2 * period``.
     """
     next_serve = time.monotonic()
     while context.ok():
@@ -504,14 +518,19 @@ def spin_batched(executor: SingleThreadedExecutor, context, period: float = WAKE
         if node is None or now >= next_serve:
             executor.spin_once(timeout_sec=0.0 if node is not None else 1.0)
             next_serve = max(next_serve + serve_s, now)
-        else:
+        if node is not None:         # the pass may have served something else
             node.drain()
         delay = period
         if node is not None:
             ahead = node.monitor.engine.stream_time_to_update()
             target = None
-            if ahead is not None:        # the message completing the update, then wake
-                target = max(ahead + node.message_period_s(), 0.005)
+            msg_s, age = node.message_period_s(), node.input_age_s()
+            if ahead is not None and age <= 1.5 * msg_s:
+                # the message holding the update's last sample: the first whole message
+                # past it, counted from when the last message arrived, and a little slack
+                # for the publisher's jitter
+                whole = math.ceil(ahead / msg_s - 1e-9) * msg_s
+                target = max(whole - age + ARRIVAL_SLACK_S, 0.005)
             if target is not None and target <= 2.0 * period:
                 delay = target
             else:
