@@ -97,6 +97,12 @@ def proc_cpu(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
+def minor_faults(pid: int) -> int:
+    """Minor page faults of a process so far."""
+    with open(f'/proc/{pid}/stat', encoding='ascii') as f:
+        return int(f.read().rsplit(')', 1)[1].split()[7])
+
+
 # The floor any Python ROS 2 consumer of this stream pays: a node that takes every
 # vibration message (batched like the monitor, one wake-up per 0.1 s) and does nothing
 # with it.  It runs beside the monitor over the same seconds, so it shares the machine's
@@ -265,10 +271,12 @@ def main() -> int:
             raise RuntimeError('the monitor published no indicators')
         run_for(2.0)
         n0, cpu0, s0, th0 = len(frames), proc_cpu(mon.pid), stream.n, thread_cpu(mon.pid)
+        flt0 = minor_faults(mon.pid)
         bare0 = proc_cpu(bare.pid)
         base0 = (proc_cpu(base.pid), len(base_frames)) if base is not None else None
         run_for(args.seconds)
         cpu1, s1, n1, th1 = proc_cpu(mon.pid), stream.n, len(frames), thread_cpu(mon.pid)
+        flt1 = minor_faults(mon.pid)
         bare1 = proc_cpu(bare.pid)
         base1 = (proc_cpu(base.pid), len(base_frames)) if base is not None else None
         stream_s = (s1 - s0) / FS
@@ -289,6 +297,7 @@ def main() -> int:
                   f'({base1[1] - base0[1]} frames); this code / baseline = '
                   f'{cpu / base_cpu:.2f}')
         busy = sorted(((v - th0.get(k, 0.0), k) for k, v in th1.items()), reverse=True)
+        print(f'  page faults of the monitor: {(flt1 - flt0) / stream_s:.0f} per s')
         print('  by thread: ' + ', '.join(f'{k} {100 * v / stream_s:.2f} %'
                                           for v, k in busy if v > 0))
         print(f'indicator frames published meanwhile: {got} (about {revs / 5:.0f} expected '

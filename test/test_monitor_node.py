@@ -474,3 +474,40 @@ def test_bad_start_parameter_exits_with_a_reason():
     code = node.proc.wait(timeout=30)
     err = node.proc.stderr.read()
     assert code == 2 and 'update_revs' in err and 'Traceback' not in err, err
+
+
+_FAULTS = """
+import ctypes, resource, sys
+import numpy as np
+from gear_vib_sim.monitor_node import keep_freed_memory
+libc = ctypes.CDLL('libc.so.6')
+assert libc.mallopt(-1, 128 << 10) and libc.mallopt(-3, 128 << 10)  # glibc's defaults,
+if sys.argv[1] == 'keep':                 # fixed (not adapted to the process's history)
+    assert keep_freed_memory()
+def update():        # an update's kind of work: window-sized temporaries, freed at once
+    x = np.random.default_rng(0).random(15000)
+    for _ in range(20):
+        y = np.concatenate([x, x]) * 2.0
+        z = np.fft.rfft(y)
+        del y, z
+update()
+f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(100):
+    update()
+print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0)
+"""
+
+
+def test_freed_memory_is_kept_for_the_next_update():
+    """main() calls keep_freed_memory(): without it glibc may return the freed
+    temporaries to the system and the next update faults their pages in again (glibc's
+    start-up thresholds, 128 kB, here fixed so that the case is reproducible; in the node
+    its adaptive thresholds gave 400-900 page faults a second, measured)."""
+    import subprocess
+    root = Path(__file__).resolve().parents[1]
+    faults = {}
+    for mode in ('default', 'keep'):
+        out = subprocess.run([sys.executable, '-c', _FAULTS, mode], cwd=root, check=True,
+                             capture_output=True, text=True, timeout=60)
+        faults[mode] = int(out.stdout.split()[-1])
+    assert faults['default'] > 10000 and faults['keep'] < 100, faults
