@@ -161,9 +161,15 @@ def test_demo_grows_a_crack_shows_it_live_and_summarises():
     summary = text[text.index('Summary (finished'):]
     assert re.search(r'first alarm at .* by \w+, crack [1-9]', summary), summary
     assert 'first ERROR at' in summary and 'final level ERROR' in summary, summary
-    # the simulator's start-up burst may overflow the best-effort transport once: a gap
-    bad = re.search(r'bad input: (.*?);', summary).group(1)
-    assert bad in ('none', 'gap in the time channel 1'), summary
+    # best-effort delivery may drop a message when the machine stalls a process (the
+    # simulator's start-up burst, or a loaded machine: 4 of 4684 once in a full suite
+    # run): each is counted as a gap, the windows refill; nothing else may go wrong
+    used = re.search(r'input: (\d+) of (\d+) messages used, bad input: (.*?);', summary)
+    assert used and used.group(1) == used.group(2), summary
+    bad = used.group(3)
+    gaps = re.fullmatch(r'gap in the time channel (\d+)', bad)
+    assert bad == 'none' or (gaps and int(gaps.group(1)) <= 0.002 * int(used.group(2))), \
+        summary
     wc = [float(ln.split()[1]) for ln in live]
     assert wc[0] == 0.0 and wc[-1] >= 15.0 and wc == sorted(wc), wc
     pids = _child_pids(summary)
