@@ -767,13 +767,7 @@ class Monitor:
             if self._slow:
                 self.engine.reset_windows()
             self._slow = False
-            frame = self.engine.push(t, a, x)
-            if frame is not None:
-                frames.append(frame)
-                self.last_frame = frame
-                self.updates += 1
-                self._t_max = max(self._t_max, frame.t_s)
-                transitions += self.bank.update(frame.values, frame.t_s)
+            self._push(t, a, x, frames, transitions)
         transitions += self._input_transition(wall_now, t_now)
         return Update(frames, transitions, verdict.kinds, verdict.reason)
 
@@ -842,16 +836,21 @@ class Monitor:
         for k in range(n):
             self._speed_rpm = float(speeds[k])
             i, j = int(starts[k]), int(ends[k])
-            frame = self.engine.push(t[i:j], a[i:j], x[i:j])
-            if frame is not None:
-                frames.append(frame)
-                self.last_frame = frame
-                self.updates += 1
-                self._t_max = max(self._t_max, frame.t_s)
-                transitions += self.bank.update(frame.values, frame.t_s)
+            self._push(t[i:j], a[i:j], x[i:j], frames, transitions)
             if k == 0:       # the level cannot change again at this wall time
                 transitions += self._input_transition(wall_now, t_now)
         return Update(frames, transitions)
+
+    def _push(self, t: np.ndarray, a: np.ndarray, x: np.ndarray, frames: list[Frame],
+              transitions: list[Transition]) -> None:
+        """One accepted block into the windows; a frame it completes goes to the alarms."""
+        frame = self.engine.push(t, a, x)
+        if frame is not None:
+            frames.append(frame)
+            self.last_frame = frame
+            self.updates += 1
+            self._t_max = max(self._t_max, frame.t_s)
+            transitions += self.bank.update(frame.values, frame.t_s)
 
     def _decode(self, dim_labels: Sequence[str], dim_sizes: Sequence[int],
                 dim_strides: Sequence[int], data_offset: int, data: Any) -> layout.Block:
