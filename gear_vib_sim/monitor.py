@@ -812,7 +812,8 @@ class Monitor:
                 block = self._decode(*m)
             except layout.LayoutError:
                 return None
-            if self._columns[0] != (block.labels, c.channel, c.shaft_channel):
+            if block.n < 2 or self._columns[0] != (block.labels, c.channel,
+                                                   c.shaft_channel):
                 return None
             blocks.append(block)
         it, ia, ix = self._columns[1:]

@@ -523,6 +523,9 @@ def _eventful_stream():
     m = s.next()
     event((['samples'], m[1][:1], m[2][:1], 0, m[4]))
     event((['samples', 'time_s,pinion_angle_rad,gear_y_accel_mps2'], *m[1:]))
+    empty = message(np.zeros((0, 3)))
+    event(empty, empty)                   # too short: a layout error each, also when
+    event(message(np.zeros((1, 3))))      # a batch holds nothing else
     normal(10)
     rows = s.next()[4].reshape(-1, 3).copy()
     rows[600:, 0] += 3.0 / FS             # a gap inside a message
