@@ -309,17 +309,16 @@ def main() -> int:
         lat: list[float] = []
         split: dict[str, list[tuple[float, float]]] = {'this code': [], 'baseline': []}
         first_check: dict[str, int] = {}
+
+        def first_raised(record, k):
+            return next(((t, m) for t, m in record[k:]
+                         if m.level in (DiagnosticStatus.WARN, DiagnosticStatus.ERROR)), None)
         for trial in range(args.trials):
             run_for(rng.uniform(0.5, 1.0))
             start = stream.n + BLOCK + rng.randrange(BLOCK)
             stream.fault_from = start
             t_f = stream.time_of(start)
             k0, b0 = len(alarms), len(base_alarms)
-
-            def first_raised(record, k):
-                return next(((t, m) for t, m in record[k:]
-                             if m.level in (DiagnosticStatus.WARN, DiagnosticStatus.ERROR)),
-                            None)
 
             def raised():
                 return first_raised(alarms, k0) is not None and (
@@ -335,10 +334,10 @@ def main() -> int:
             # latency = window (sample time of the frame's end - first cracked sample)
             #           + processing (receipt of the alarm - that sample time)
             for who, rec, k in (('this code', alarms, k0), ('baseline', base_alarms, b0)):
-                got = first_raised(rec, k) if who == 'this code' or base else None
-                if got is not None:
-                    t_end = float({kv.key: kv.value for kv in got[1].values}['time (s)'])
-                    split[who].append((t_end - t_f, got[0] - t_end))
+                hit = first_raised(rec, k)          # None for the baseline when there is none
+                if hit is not None:
+                    t_end = float({kv.key: kv.value for kv in hit[1].values}['time (s)'])
+                    split[who].append((t_end - t_f, hit[0] - t_end))
             run_for(1.0)
             stream.fault_from = None
             k1 = len(alarms)

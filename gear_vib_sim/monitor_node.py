@@ -64,6 +64,7 @@ from .monitor import (check_param, Frame, indicator_unit, Monitor,  # noqa: E402
                       MONITOR_PARAMS, MonitorConfig)
 from .params import ALL_SPECS  # noqa: E402
 from .node_main import run_node  # noqa: E402
+from .realtime import arrival_delay_s  # noqa: E402
 from .ros_params import coerce_integers, descriptor, result, validated  # noqa: E402
 
 __all__ = ['MonitorNode', 'MonitorView', 'keep_freed_memory', 'main', 'pin_blas_threads',
@@ -493,48 +494,35 @@ class MonitorView:
         rclpy.try_shutdown(context=self.context)
 
 
-def spin_batched(executor: SingleThreadedExecutor, context, period: float = WAKE_PERIOD_S,
-                 node: 'MonitorNode | None' = None, serve_s: float = SERVE_PERIOD_S) -> None:
+def spin_batched(executor: SingleThreadedExecutor, node: MonitorNode,
+                 period: float = WAKE_PERIOD_S, serve_s: float = SERVE_PERIOD_S) -> None:
     """Spin with few wake-ups: the vibration messages queued meanwhile are taken in one go
     (50 messages/s would cost one executor wake-up each otherwise).
 
-    Without ``node``: at most one executor wake-up per ``period``.  With ``node``, a
-    wake-up takes the queued messages straight from the subscription (a few
-    microseconds) and only one per ``serve_s`` goes through the executor (timers,
-    services such as set_parameters), since building the executor's wait set costs about
-    0.8 ms, more than the messages' processing.  The next wake-up is when the stream will
-    have completed the next indicator update (when the message holding the last sample
-    it needs is due, counted from the arrival of the last message, plus
-    :data:`ARRIVAL_SLACK_S`) if that is within
-    ``2 * period``, else ``period`` later: about one wake-up per update, and batching
-    adds little to an alarm's latency (when the stream is late, ``period`` later).  The
-    executor's pass waits for such a wake-up instead of waking the process on its own
-    (each wake-up from sleep costs about as much again as the work it does, measured:
-    caches gone), so a service waits at most ``serve_s + 2 * period``.
+    A wake-up takes the queued messages straight from the subscription (a few
+    microseconds); only one per ``serve_s`` goes through the executor (timers, services
+    such as set_parameters), since building the executor's wait set costs about 0.8 ms,
+    more than the messages' processing.  The next wake-up is when the message completing
+    the next indicator update will have arrived (:func:`gear_vib_sim.realtime.
+    arrival_delay_s`, from :meth:`WindowEngine.stream_time_to_update` and the arrival of
+    the last message) if that is within ``2 * period``, else ``period`` later: about one
+    wake-up per update, and batching adds little to an alarm's latency.  The executor's
+    pass waits for such a wake-up instead of waking the process on its own (each wake-up
+    from sleep costs about as much again as the work it does, measured: caches gone), so
+    a service waits at most ``serve_s + 2 * period``.
     """
     next_serve = time.monotonic()
-    while context.ok():
+    while node.context.ok():
         now = time.monotonic()
-        if node is None or now >= next_serve:
-            executor.spin_once(timeout_sec=0.0 if node is not None else 1.0)
+        if now >= next_serve:
+            executor.spin_once(timeout_sec=0.0)
             next_serve = max(next_serve + serve_s, now)
-        if node is not None:         # the pass may have served something else
-            node.drain()
-        delay = period
-        if node is not None:
-            ahead = node.monitor.engine.stream_time_to_update()
-            target = None
-            msg_s, age = node.message_period_s(), node.input_age_s()
-            if ahead is not None and age <= 1.5 * msg_s:
-                # the message holding the update's last sample: the first whole message
-                # past it, counted from when the last message arrived, and a little slack
-                # for the publisher's jitter
-                whole = math.ceil(ahead / msg_s - 1e-9) * msg_s
-                target = max(whole - age + ARRIVAL_SLACK_S, 0.005)
-            if target is not None and target <= 2.0 * period:
-                delay = target
-            else:
-                delay = min(period, max(next_serve - time.monotonic(), 0.0) + 1e-3)
+        node.drain()                 # the executor's pass may have served something else
+        ahead = node.monitor.engine.stream_time_to_update()
+        delay = None if ahead is None else arrival_delay_s(
+            ahead, node.message_period_s(), node.input_age_s(), ARRIVAL_SLACK_S)
+        if delay is None or delay > 2.0 * period:
+            delay = min(period, max(next_serve - time.monotonic(), 0.0) + 1e-3)
         time.sleep(delay)
 
 
@@ -543,7 +531,7 @@ def main(args: list[str] | None = None) -> int:
     pin_blas_threads()
     keep_freed_memory()
     return run_node('monitor', MonitorNode, args,
-                    lambda executor, node: spin_batched(executor, node.context, node=node))
+                    lambda executor, node: spin_batched(executor, node))
 
 
 if __name__ == '__main__':

@@ -5,7 +5,8 @@ instant (and :meth:`Pacer.due_at` when a count falls due), for a sample rate and
 real-time factor (simulated seconds per wall second).  The count is exact over any run
 length (no drift: it is computed from the start, not accumulated), and changing the
 real-time factor keeps what was already produced.  :class:`Lateness` records how late
-each message went out against its due time.
+each message went out against its due time.  :func:`arrival_delay_s` tells a consumer of
+such a stream when the message holding a sample it waits for will have arrived.
 
 Pure module: no ROS import.
 """
@@ -15,7 +16,7 @@ from collections import deque
 from dataclasses import dataclass
 import math
 
-__all__ = ['Pacer', 'Lateness']
+__all__ = ['Pacer', 'Lateness', 'arrival_delay_s']
 
 
 @dataclass
@@ -73,3 +74,21 @@ class Lateness:
         lo = int(math.floor(pos))
         hi = min(lo + 1, len(vals) - 1)
         return vals[lo] + (vals[hi] - vals[lo]) * (pos - lo)
+
+
+def arrival_delay_s(ahead_s: float, message_s: float, age_s: float,
+                    slack_s: float = 0.003) -> float | None:
+    """Wall seconds from now until the message holding a wanted sample has arrived, for a
+    real-time stream of whole messages of ``message_s`` seconds each.
+
+    ``ahead_s``: stream time from the last sample received to the wanted one; ``age_s``:
+    how long ago the message with that last sample arrived.  The wanted sample is in the
+    ``ceil(ahead_s / message_s)``-th message after that one, which arrives that many
+    message periods after it; ``slack_s`` is added for the publisher's jitter.  None when
+    the stream is late (no message for 1.5 periods: nothing to count from) or
+    ``message_s`` is not positive; at least 5 ms.
+    """
+    if not message_s > 0.0 or age_s > 1.5 * message_s:
+        return None
+    whole = math.ceil(max(ahead_s, 0.0) / message_s - 1e-9) * message_s
+    return max(whole - age_s + slack_s, 0.005)

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from gear_vib_sim.realtime import Lateness, Pacer
+from gear_vib_sim.realtime import arrival_delay_s, Lateness, Pacer
 
 
 def test_due_is_exact_over_a_long_run_and_due_at_inverts_it():
@@ -47,3 +47,31 @@ def test_lateness_percentiles_use_the_recent_window():
         lat.add(0.0)
     assert lat.percentile(99) == 0.0             # the old values have left the window
     assert lat.max_s == 1.0 and lat.count == 600
+
+
+def test_arrival_delay_wakes_just_after_the_message_holding_the_wanted_sample():
+    """A real-time stream of 1024-sample messages: message k holds the samples of stream
+    time ((k - 1) M, k M] and arrives at k M + transport delay.  Woken at a random instant
+    after message j arrived, waiting for a sample ``ahead`` past its end, the planned
+    wake-up is the slack after the message holding that sample arrives (5 ms from now at
+    the soonest)."""
+    rng = np.random.default_rng(5)
+    fs, n, slack = 51200.0, 1024, 0.003
+    m = n / fs
+    for _ in range(2000):
+        transport = rng.uniform(0.0, 0.002)
+        j = int(rng.integers(1, 1000))
+        now = j * m + transport + rng.uniform(0.0, m)       # message j+1 not yet here
+        ahead = rng.choice([rng.uniform(0.0, 0.3), m * rng.integers(0, 15),
+                            m * rng.integers(0, 15) + 1.0 / fs])
+        holder = j + max(math.ceil(ahead * fs / n - 1e-9), 0)   # by sample index
+        arrives = holder * m + transport
+        wake = now + arrival_delay_s(ahead, m, now - (j * m + transport), slack)
+        assert wake == pytest.approx(max(arrives + slack, now + 0.005), abs=1e-9), (ahead, j)
+
+
+def test_arrival_delay_none_when_the_stream_is_late():
+    m = 0.02
+    assert arrival_delay_s(0.1, m, 1.6 * m) is None       # no message for 1.5 periods
+    assert arrival_delay_s(0.1, 0.0, 0.0) is None
+    assert arrival_delay_s(0.0, m, 0.019, 0.0) == 0.005  # due already: soon, not now
