@@ -5,7 +5,7 @@
 "x real time" = seconds of signal at 51.2 kHz per second of one core.  The machine is
 shared and noisy: compare ratios measured side by side, not absolute times.  The
 solve_ivp baseline is a straightforward RK45 (rtol 1e-6) over the same equations
-(:func:`gear_vib_sim.dynamics.solve_reference` without restarts at the discontinuities),
+(:func:`gear_vib_sim.physics.solve_reference` without restarts at the discontinuities),
 with its output evaluated at the 51.2 kHz sample times.
 """
 from __future__ import annotations
@@ -19,8 +19,9 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..'))
 
-from gear_vib_sim.dynamics import Simulator, solve_reference  # noqa: E402
-from gear_vib_sim.params import DEFAULT_CHANNELS  # noqa: E402
+from gear_vib_sim.physics.reference import solve_reference# noqa: E402
+from gear_vib_sim.physics.simulator import Simulator# noqa: E402
+from gear_vib_sim.physics.params import DEFAULT_CHANNELS  # noqa: E402
 
 FS = 51200.0
 SETS = {'1 channel (pinion_y_accel)': ['pinion_y_accel'],

@@ -1,6 +1,6 @@
 """Benchmark: CPU time of the full indicator set per second of 51.2 kHz vibration.
 
-Runs :class:`gear_vib_sim.indicators.IndicatorPipeline` (defaults: blocks of 1024 samples,
+Runs :class:`gear_vib_sim.signal_processing.indicators.IndicatorPipeline` (defaults: blocks of 1024 samples,
 rolling windows of 10 revolutions of the pinion at 2000 rpm = 33.3 Hz, TSA of 2048 points
 per revolution, 4 mesh harmonics with 6 sidebands a side) on a synthetic gear signal with
 a slowly varying speed, after one second of warm-up so that every window is full, and
@@ -27,7 +27,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
 
-from gear_vib_sim import indicators as ind  # noqa: E402,I100
+from gear_vib_sim.signal_processing import indicators as ind  # noqa: E402,I100
 
 REPEATS = 5
 

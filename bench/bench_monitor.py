@@ -1,10 +1,10 @@
 """Benchmark of the monitor node: CPU per second of a 51.2 kHz stream, and alarm latency.
 
-Starts the monitor node in its own process (``python -m gear_vib_sim.monitor_node``, as a
+Starts the monitor node in its own process (``python -m gear_vib_sim.ros.monitor_node``, as a
 user runs it; BLAS pinned to one thread by the node itself) and feeds it, over real DDS,
 a vibration stream published by this script exactly as the simulator publishes it: 1024
 samples of all ten default channels every 20 ms, paced to the wall clock, ``time_s`` in ROS
-time.  The signal is the simulator's model (``gear_vib_sim.dynamics.Simulator``, 2000 rpm,
+time.  The signal is the simulator's model (``gear_vib_sim.physics.Simulator``, 2000 rpm,
 measurement noise 20 m/s^2), computed in lockstep for a healthy and a cracked pinion
 (through the width, q0 = q2 = 1.5 mm) so that the stream can switch from one to the other
 at any sample.
@@ -59,9 +59,11 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 
-from gear_vib_sim import channel_layout as layout  # noqa: E402
-from gear_vib_sim.dynamics import CHANNEL_UNITS, Simulator  # noqa: E402
-from gear_vib_sim.params import DEFAULT_CHANNELS, MONITOR_ALARM_GROUPS  # noqa: E402
+from gear_vib_sim.signal_processing import stream as layout  # noqa: E402
+from gear_vib_sim.physics.equations import CHANNEL_UNITS# noqa: E402
+from gear_vib_sim.physics.simulator import Simulator# noqa: E402
+from gear_vib_sim.physics.params import DEFAULT_CHANNELS  # noqa: E402
+from gear_vib_sim.signal_processing.monitor_config import MONITOR_ALARM_GROUPS  # noqa: E402
 
 FS = 51200.0
 BLOCK = 1024
@@ -174,7 +176,8 @@ class Stream:
 def core_cost(noise: float, n_messages: int = 1500) -> float:
     """CPU ms per message of the pure core (Monitor.on_message, no ROS) on the same
     stream, in a hot loop after the windows filled and the baseline was learned."""
-    from gear_vib_sim.monitor import Monitor, MonitorConfig
+    from gear_vib_sim.signal_processing.monitor import Monitor
+    from gear_vib_sim.signal_processing.monitor_config import MonitorConfig
     names = ['pinion_angle', *DEFAULT_CHANNELS]
     sim = Simulator({'noise_accel_mps2': noise, 'noise_disp_m': 1e-9}, channels=names)
     msgs = []
@@ -210,7 +213,7 @@ def main() -> int:
     ros_args = ['--ros-args', '-r', f'__ns:={NS}']
     for p in holds + args.params:
         ros_args += ['-p', p]
-    mon = subprocess.Popen([sys.executable, '-m', 'gear_vib_sim.monitor_node', *ros_args],
+    mon = subprocess.Popen([sys.executable, '-m', 'gear_vib_sim.ros.monitor_node', *ros_args],
                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                            text=True)
     bare = subprocess.Popen([sys.executable, '-c', BARE, f'{NS}/vibration'], cwd=ROOT,
@@ -222,7 +225,7 @@ def main() -> int:
                      f'vibration:={NS}/vibration']
         for p in holds + args.params:
             base_args += ['-p', p]
-        base = subprocess.Popen([sys.executable, '-m', 'gear_vib_sim.monitor_node',
+        base = subprocess.Popen([sys.executable, '-m', 'gear_vib_sim.ros.monitor_node',
                                  *base_args], cwd=tree,
                                 env={**os.environ, 'PYTHONPATH': str(tree)},
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

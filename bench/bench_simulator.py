@@ -38,7 +38,7 @@ from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from gear_vib_sim.channel_layout import decode  # noqa: E402
+from gear_vib_sim.signal_processing.stream import decode  # noqa: E402
 
 
 def _stat(pid: int) -> list[str]:
@@ -90,7 +90,7 @@ def run(duration: float, params: list[str], change_every: float,
 
     node.create_subscription(Float64MultiArray, '/bench/vibration', cb, qos_profile_sensor_data)
     t_start = time.monotonic()
-    proc = subprocess.Popen([sys.executable, '-m', 'gear_vib_sim.simulator_node', *ros_args],
+    proc = subprocess.Popen([sys.executable, '-m', 'gear_vib_sim.ros.simulator_node', *ros_args],
                             cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)),
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     while not rx and time.monotonic() - t_start < 30:
@@ -155,8 +155,8 @@ def timer_thread_work() -> None:
     """What a change costs the node's publishing thread, without ROS: CPU time of
     Simulator.apply() and of each 20 ms message in the 1.5 s after it, at the node's
     default channels (the build itself runs in the node's worker process)."""
-    from gear_vib_sim.dynamics import Simulator
-    from gear_vib_sim.params import SIMULATOR_SPECS
+    from gear_vib_sim.physics.simulator import Simulator
+    from gear_vib_sim.physics.params import SIMULATOR_SPECS
     sim = Simulator(None, list(SIMULATOR_SPECS['channels'].default))
     steady = []
     for _ in range(150):

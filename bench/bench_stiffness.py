@@ -18,8 +18,8 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.integrate import quad  # noqa: E402
 
-from gear_vib_sim.params import resolve  # noqa: E402
-from gear_vib_sim.stiffness import MeshStiffness, fillet_compliance  # noqa: E402
+from gear_vib_sim.physics.params import resolve  # noqa: E402
+from gear_vib_sim.physics.stiffness import MeshStiffness, fillet_compliance  # noqa: E402
 
 CRACK = dict(crack_depth_m=1.0e-3, crack_length_m=12e-3, crack_angle_deg=60.0)
 

@@ -19,8 +19,12 @@
     stale_after_s: 2.0  # s
     diagnostics_period_s: 1.0  # s
     bad_input_hold_s: 5.0  # s
+    max_loss_fraction: 0.01  # 1
+    loss_window_s: 10.0  # s
     min_speed_rpm: 30.0  # rpm
     hardware_id: ''  # -
+    diagnostic_updater:
+      use_fqn: true  # status names '/<namespace>/monitor: <check>'
     alarms:
       rms:  # RMS of the raw signal over the window
         mode: 'factor'

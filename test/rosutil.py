@@ -21,9 +21,10 @@ from rclpy.qos import (DurabilityPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
 from std_msgs.msg import Float64MultiArray
 
-from gear_vib_sim.channel_layout import decode
+from gear_vib_sim.signal_processing.stream import decode
 
 ROOT = Path(__file__).resolve().parents[1]
+ROSOUT_FAILURE = 'Failed to publish log message to rosout'
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -41,7 +42,7 @@ class NodeProcess:
 
     def __init__(self, module: str, *ros_args: str, cmd: list[str] | None = None,
                  env: dict | None = None):
-        argv = cmd or [sys.executable, '-m', f'gear_vib_sim.{module}']
+        argv = cmd or [sys.executable, '-m', f'gear_vib_sim.ros.{module}']
         self.proc = subprocess.Popen(argv + (['--ros-args', *ros_args] if ros_args else []),
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True, env=node_env(env), cwd=ROOT)
@@ -55,6 +56,8 @@ class NodeProcess:
             self.proc.kill()
             out, err = self.proc.communicate()
             raise AssertionError(f'node did not stop within {timeout} s: {err[-2000:]}')
+        # whatever a node logs while it stops must still reach /rosout (its context is up)
+        assert ROSOUT_FAILURE not in err, err[-2000:]
         return self.proc.returncode, out, err
 
     def __enter__(self):

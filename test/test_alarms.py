@@ -1,4 +1,4 @@
-"""Tests of gear_vib_sim.alarms: hold times, hysteresis, transitions, STALE, baselines, specs.
+"""Tests of gear_vib_sim.signal_processing.alarms: hold times, hysteresis, transitions, STALE, baselines, specs.
 
 Boundaries are probed a hair (1e-6 s or 1e-6 units) on each side of the documented rule.
 """
@@ -6,9 +6,9 @@ import math
 
 import pytest
 
-from gear_vib_sim.alarms import (AlarmBank, BaselineLearner, IndicatorAlarm, Level, SpecError,
+from gear_vib_sim.signal_processing.alarms import (AlarmBank, BaselineLearner, IndicatorAlarm, Level, SpecError,
                                  ThresholdSpec, Transition)
-from gear_vib_sim.params import ParameterError
+from gear_vib_sim.physics.params import ParameterError
 
 EPS = 1e-6
 

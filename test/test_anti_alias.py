@@ -12,9 +12,10 @@ import math
 import numpy as np
 import pytest
 
-from gear_vib_sim.dynamics import Simulator, solve_reference
-from gear_vib_sim.params import ParameterError, SPECS
-from gear_vib_sim.validation import check_consistency
+from gear_vib_sim.physics.reference import solve_reference
+from gear_vib_sim.physics.simulator import Simulator
+from gear_vib_sim.physics.params import ParameterError, SPECS
+from gear_vib_sim.physics.validation import check_consistency
 
 FS = 51200.0
 P = 1536                     # samples per pinion revolution at 2000 rpm and 51.2 kHz

@@ -12,7 +12,7 @@ CONFIG = ROOT / 'config' / 'gear_pair.yaml'
 
 
 def gear_vib(*args, check=True):
-    proc = subprocess.run([sys.executable, '-m', 'gear_vib_sim.cli', *args], cwd=ROOT,
+    proc = subprocess.run([sys.executable, '-m', 'gear_vib_sim.apps.cli', *args], cwd=ROOT,
                           capture_output=True, text=True, timeout=120,
                           env=dict(os.environ, PYTHONPATH=str(ROOT)))
     if check:
@@ -82,7 +82,7 @@ def test_simulate_writes_every_channel_and_indicators_reads_it(tmp_path):
              '-p', 'crack_depth_m:=1.2e-3', '-p', 'crack_depth_end_m:=1.2e-3',
              '-p', 'crack_length_m:=0.02')
     import numpy as np
-    from gear_vib_sim.dynamics import CHANNELS
+    from gear_vib_sim.physics.equations import CHANNELS
     with np.load(healthy) as data:
         assert set(CHANNELS) <= set(data.files)
         assert float(data['sample_rate_hz']) == 51200.0

@@ -16,8 +16,8 @@ import types
 
 import pytest
 
-from gear_vib_sim.monitor import check_param, MONITOR_PARAMS
-from gear_vib_sim.params import ALL_SPECS, check_value, SIMULATOR_SPECS, SPECS
+from gear_vib_sim.physics.params import ALL_SPECS, check_value, SIMULATOR_SPECS, SPECS
+from gear_vib_sim.signal_processing.monitor_config import check_param, MONITOR_PARAMS, MONITOR_TABLE
 
 from rosutil import node_env, ROOT
 
@@ -77,7 +77,7 @@ def test_launch_file_starts_both_executables_with_known_parameters(monkeypatch):
     for exe, node in nodes.items():
         kw = node.kwargs
         assert kw['package'] == 'gear_vib_sim' and kw['name'] == exe
-        assert f"'{exe} = gear_vib_sim.{exe}_node:main'" in setup
+        assert f"'{exe} = gear_vib_sim.ros.{exe}_node:main'" in setup
         assert type(kw['namespace']).__name__ == 'LaunchConfiguration'
         files = [p for p in kw['parameters'] if type(p).__name__ == 'PathJoinSubstitution']
         for f in files:
@@ -88,10 +88,10 @@ def test_launch_file_starts_both_executables_with_known_parameters(monkeypatch):
         assert len(values) == 1 and values[0]
         for name, pv in values[0].items():
             assert name in own[exe], (exe, name)
-            assert pv.kwargs['value_type'] is ALL_SPECS[name].kind, name
+            assert pv.kwargs['value_type'] is {**ALL_SPECS, **MONITOR_TABLE}[name].kind, name
             arg = pv.args[0].args[0]
             assert arg in declared, name
-            default = ALL_SPECS[name].kind(declared[arg])    # the argument's default text
+            default = {**ALL_SPECS, **MONITOR_TABLE}[name].kind(declared[arg])    # the argument's default text
             check = check_param if exe == 'monitor' else check_value
             assert check(name, default) == default, name
     assert 'namespace' in declared

@@ -1,7 +1,7 @@
 """Tests of the 6-DOF dynamics (Chen & Shao 2011, Eqs. 21-22) and the streaming simulator.
 
 The reference for accuracy is ``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-10) on the
-same equations (:func:`gear_vib_sim.dynamics.solve_reference`).  It gives point values of
+same equations (:func:`gear_vib_sim.physics.solve_reference`).  It gives point values of
 the continuous signals, so those comparisons run with the anti-alias filter off
 (``anti_alias_cutoff_hz: 0.0``, :data:`RAW`); the filter is tested in test_anti_alias.py.
 The crack-series checks use the "Method 2" residual: the cracked response minus the
@@ -12,12 +12,14 @@ import math
 import numpy as np
 import pytest
 
-from gear_vib_sim.dynamics import (CHANNEL_UNITS, CHANNELS, GearDynamics, PeriodicModel,
-                                   Simulator, solve_reference)
-from gear_vib_sim.params import ParameterError
+from gear_vib_sim.physics.equations import CHANNEL_UNITS, CHANNELS, GearDynamics
+from gear_vib_sim.physics.propagation import PeriodicModel
+from gear_vib_sim.physics.reference import solve_reference
+from gear_vib_sim.physics.simulator import Simulator
+from gear_vib_sim.physics.params import ParameterError
 
 try:
-    from gear_vib_sim import indicators as _ind
+    from gear_vib_sim.signal_processing import indicators as _ind
 except ImportError:  # pragma: no cover - the colleague's module is optional here
     _ind = None
 
@@ -399,7 +401,7 @@ def test_free_vibration_conserves_energy():
     """No damping, friction or load, constant mesh stiffness: the energy of a free
     vibration (bearings, drive spring, mesh with k delta_+^2 / 2) stays constant, through
     contact loss and re-contact too (the teeth separate at zero load)."""
-    from gear_vib_sim.geometry import GearPair
+    from gear_vib_sim.physics.geometry import GearPair
     values = {'load_torque_nm': 0.0, 'friction_coeff': 0.0, 'mesh_damping_ns_per_m': 0.0,
               'pinion_bearing_damping_ns_per_m': 0.0, 'gear_bearing_damping_ns_per_m': 0.0,
               **RAW}                      # point values of the state, not filtered ones

@@ -1,4 +1,4 @@
-"""Tests of gear_vib_sim.indicators against analytic truths (no values copied from the code).
+"""Tests of gear_vib_sim.signal_processing.indicators against analytic truths (no values copied from the code).
 
 Reference values: moments of a sine and of Gaussian noise, exact spectral lines built into
 the test signals, the 1/sqrt(M) law of averaging, and independent batch formulas (numpy,
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from gear_vib_sim import indicators as ind
+from gear_vib_sim.signal_processing import indicators as ind
 
 FS = 51200.0
 SHAFT_HZ = 2000.0 / 60.0

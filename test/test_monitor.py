@@ -1,4 +1,4 @@
-"""The monitor's pure core (gear_vib_sim.monitor): parameters, windows and indicators,
+"""The monitor's pure core (gear_vib_sim.signal_processing.monitor): parameters, windows and indicators,
 input checks, alarm boundaries, STALE, baseline and reconfiguration.  No ROS here."""
 import math
 from pathlib import Path
@@ -7,12 +7,15 @@ import numpy as np
 import pytest
 import yaml
 
-from gear_vib_sim import indicators as ind
-from gear_vib_sim.alarms import Level
-from gear_vib_sim.monitor import (BAD_INPUT, check_param, indicator_names, InputChecker,
-                                  Monitor, monitor_defaults, MONITOR_PARAMS, MonitorConfig,
-                                  WindowEngine)
-from gear_vib_sim.params import ALL_SPECS, MONITOR_ALARM_GROUPS, ParameterError
+from gear_vib_sim.signal_processing import indicators as ind
+from gear_vib_sim.signal_processing.alarms import Level
+from gear_vib_sim.physics.params import ParameterError
+from gear_vib_sim.signal_processing.monitor import BAD_INPUT, InputChecker, Monitor, WindowEngine
+from gear_vib_sim.signal_processing.stream import Stamp
+from gear_vib_sim.signal_processing.monitor_config import (check_param, indicator_names,
+                                                           MONITOR_ALARM_GROUPS, MONITOR_PARAMS,
+                                                           MONITOR_TABLE, monitor_defaults,
+                                                           MonitorConfig)
 
 ROOT = Path(__file__).resolve().parents[1]
 FS = 51200.0
@@ -90,17 +93,20 @@ def only(check, mode='absolute', warn=1.0, error=5.0, deadband=0.1, hold=0.0, **
 # -- parameters ----------------------------------------------------------------------------
 def test_config_file_holds_every_default():
     data = yaml.safe_load((ROOT / 'config' / 'monitor.yaml').read_text())
-    params = dict(data['/**/monitor']['ros__parameters'])
-    for group, fields in params.pop('alarms').items():
-        for field, value in fields.items():
-            params[f'alarms.{group}.{field}'] = value
+    def flat(tree, prefix=''):          # nested maps are dotted names, as rcl reads them
+        for key, value in tree.items():
+            if isinstance(value, dict):
+                yield from flat(value, f'{prefix}{key}.')
+            else:
+                yield f'{prefix}{key}', value
+    params = dict(flat(data['/**/monitor']['ros__parameters']))
     assert set(params) == set(MONITOR_PARAMS)
     for name, value in params.items():
-        spec = ALL_SPECS[name]
+        spec = MONITOR_TABLE[name]
         assert value == spec.default and type(value) is spec.kind, name
         assert check_param(name, value) == value
     for name in MONITOR_PARAMS:
-        assert ALL_SPECS[name].description and ALL_SPECS[name].unit, name
+        assert MONITOR_TABLE[name].description and MONITOR_TABLE[name].unit, name
 
 
 @pytest.mark.parametrize('name, value, word', [
@@ -301,7 +307,8 @@ def test_each_kind_of_bad_input_is_counted_and_the_windows_recover(kind):
     assert mon.counters[kind] == expected, mon.counters
     assert sum(mon.counters.values()) == expected
     assert mon.last_bad.startswith(BAD_INPUT[kind])
-    assert mon.input_level(0.1)[0] == Level.WARN
+    # one lost message is a loss rate far below max_loss_fraction, not a WARN
+    assert mon.input_level(0.1)[0] == (Level.OK if kind == 'gap' else Level.WARN)
     if kind == 'non_finite':
         assert mon.non_finite_samples == 2
     frames = _recovers(mon, s)
@@ -313,6 +320,70 @@ def test_each_kind_of_bad_input_is_counted_and_the_windows_recover(kind):
     assert dict(status.values)[f'bad input: {BAD_INPUT[kind]} (messages)'] == str(expected)
     feed(mon, [s.next()], wall=6.0)
     assert mon.input_level(6.0)[0] == Level.OK       # bad_input_hold_s (5 s) later
+
+
+def _stamped(msg, t0_ns, first_index, time_error_s=0.0):
+    """The same message with the stream's exact stamp on dim[0] (and its time column
+    shifted by time_error_s, which the stamp overrides)."""
+    labels, sizes, strides, off, data = msg
+    data = data.copy()
+    data[0::3] += time_error_s
+    return [Stamp(t0_ns, first_index, FS).label(), labels[1]], sizes, strides, off, data
+
+
+def test_the_monitor_takes_sample_times_from_the_stamp():
+    """A stamped stream whose float time column is wrong by up to 4 sample periods
+    (alternating) is continuous by its stamp: no gap, no bad input, frames at the stamp's
+    times; the same messages without the stamp are gaps and out-of-order messages."""
+    t0_ns = int(T0 * 1e9)
+    s = Stream(tone({30: 1.0}))
+    msgs = [s.next() for _ in range(60)]
+    stamped = [_stamped(m, t0_ns, 1024 * i, (4 if i % 2 else -4) / FS)
+               for i, m in enumerate(msgs)]
+    mon = Monitor(config(), 0.0)
+    frames, _ = feed(mon, stamped)
+    assert sum(mon.counters.values()) == 0 and mon.accepted == 60
+    assert frames, 'no indicator update'
+    end = frames[-1]
+    k_end = 1536 * end.end_rev          # the window ends at a whole revolution: sample k
+    assert end.t_s == pytest.approx(T0 + k_end / FS, abs=1e-6)
+    raw = Monitor(config(), 0.0)
+    feed(raw, [(['samples', m[0][1]], *m[1:]) for m in stamped])
+    assert raw.counters['gap'] + raw.counters['out_of_order'] > 0
+
+
+def test_lost_messages_are_counted_exactly_and_warn_only_as_a_rate():
+    """Lost samples come from the stamp's index jump; one lost message (1024 samples) in
+    the 10 s loss window (512000 samples at 51.2 kHz) is 0.2 %, below the 1 % limit: OK.
+    Five are 0.99 %: still OK; the sixth makes 1.19 %: WARN with the rate in the message;
+    it clears once the losses leave the window."""
+    t0_ns = int(T0 * 1e9)
+    s = Stream(tone({30: 1.0}))
+    mon = Monitor(config(), 0.0)
+    index = 0
+    levels = []
+    for i in range(40):
+        lose = i in (5, 10, 15, 20, 25, 30)
+        if lose:
+            s.skip(1024)
+            index += 1024
+        wall = 0.02 * i
+        mon.on_message(*_stamped(s.next(), t0_ns, index), wall, wall)
+        index += 1024
+        levels.append(mon.input_level(wall)[0])
+        if lose:
+            assert mon.lost_samples == 1024 * (i // 5)
+    assert mon.counters['gap'] == 6 and sum(mon.counters.values()) == 6
+    assert levels[:30] == [Level.OK] * 30
+    assert levels[30:] == [Level.WARN] * 10
+    level, text = mon.input_level(0.8)
+    assert '1.19 %' in text and 'limit 1 %' in text
+    values = dict(mon.statuses(0.8)[0].values)
+    assert values['lost samples (total)'] == str(6 * 1024)
+    # the window slides on the arrival time: losses at 0.1, 0.2, ..., 0.6 s leave it
+    assert mon.loss_fraction(10.05) == pytest.approx(6144 / (6144 + 512000), rel=1e-12)
+    assert mon.loss_fraction(10.15) == pytest.approx(5120 / (5120 + 512000), rel=1e-12)
+    assert mon.loss_fraction(10.65) == 0.0
 
 
 def test_a_stream_that_restarts_with_an_earlier_clock_is_taken_after_three_blocks():
@@ -583,7 +654,7 @@ def _run(msgs, sizes, batched):
     """Feed ``msgs`` in batches of ``sizes`` (each batch at the wall time of its last
     message, one tick after it); what the monitor gave, its state after each batch, and
     what it holds at the end."""
-    mon = Monitor(config(baseline_revs=10, bad_input_hold_s=0.3,
+    mon = Monitor(config(baseline_revs=10, bad_input_hold_s=0.3, loss_window_s=0.3,
                          **{'alarms.rms.hold_s': 0.05}), 0.0)
     frames, trs, states = [], [], []
     i = 0

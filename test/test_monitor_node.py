@@ -18,7 +18,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
 
-from gear_vib_sim.params import MONITOR_ALARM_GROUPS
+from gear_vib_sim.signal_processing.monitor_config import MONITOR_ALARM_GROUPS
 
 from rosutil import block_of, LATCHED, NodeProcess, Probe
 from test_monitor import LABELS, message, Stream, tone
@@ -168,17 +168,16 @@ def test_healthy_ok_after_the_baseline_and_no_false_alarm(pair, probe):
     st = v.statuses()
     checks = [c for c in st if c != 'input']
     assert len(checks) == 14, st
-    # the simulator's start-up burst (up to 25 messages at once) can overflow best-effort
-    # delivery once: then the input is WARN for bad_input_hold_s with a gap counted
+    # best-effort delivery may drop a message now and then (a start-up burst, a loaded
+    # machine): counted as lost samples, a loss rate far below max_loss_fraction, so the
+    # input stays OK; no other kind of bad input
     inp = v.kv('input')
     bad = {k: int(x) for k, x in inp.items() if k.startswith('bad input') and x != '0'}
-    assert set(bad) <= {'bad input: gap in the time channel (messages)'} and sum(
-        bad.values()) <= 1, bad
-    assert st['input'].level in ((OK, WARN) if bad else (OK,)), st['input'].message
+    assert set(bad) <= {'bad input: gap in the time channel (messages)'}, bad
+    assert int(inp['lost samples (total)']) <= 3 * 1024, inp
+    assert st['input'].level == OK, st['input'].message
     assert all(st[c].level == OK for c in checks), {c: st[c].message for c in checks}
-    raised = [t for t in v.transitions() if t[2] in ('WARN', 'ERROR')
-              and not (bad and t[0] == 'input' and t[2] == 'WARN'
-                       and 'gap in the time channel' in t[4].message)]
+    raised = [t for t in v.transitions() if t[2] in ('WARN', 'ERROR')]
     assert not raised, raised
     # the diagnostics conventions: names, hardware_id, values with units
     for c, s in st.items():
@@ -479,7 +478,7 @@ def test_bad_start_parameter_exits_with_a_reason():
 _FAULTS = """
 import ctypes, resource, sys
 import numpy as np
-from gear_vib_sim.monitor_node import keep_freed_memory
+from gear_vib_sim.ros.process import keep_freed_memory
 libc = ctypes.CDLL('libc.so.6')
 assert libc.mallopt(-1, 128 << 10) and libc.mallopt(-3, 128 << 10)  # glibc's defaults,
 if sys.argv[1] == 'keep':                 # fixed (not adapted to the process's history)

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from gear_vib_sim import indicators as ind
-from gear_vib_sim.order_spectrum import SpeedVariationError, tsa_chirp_z
+from gear_vib_sim.signal_processing import indicators as ind
+from gear_vib_sim.signal_processing.order_spectrum import SpeedVariationError, tsa_chirp_z
 
 FS = 51200.0
 

@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from gear_vib_sim.params import (SPECS, ParameterError, check_value, load_params_file,
+from gear_vib_sim.physics.params import (SPECS, ParameterError, check_value, load_params_file,
                                  parse_override, resolve)
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'gear_pair.yaml'
@@ -89,7 +89,7 @@ def test_every_default_is_inside_its_own_range():
 
 
 def test_simulator_config_file_holds_the_node_defaults():
-    from gear_vib_sim.params import SIMULATOR_SPECS
+    from gear_vib_sim.physics.params import SIMULATOR_SPECS
     path = CONFIG.parent / 'simulator.yaml'
     data = yaml.safe_load(path.read_text())['/**/simulator']['ros__parameters']
     assert set(data) == set(SIMULATOR_SPECS)
@@ -102,13 +102,16 @@ def test_simulator_config_file_holds_the_node_defaults():
 
 def test_string_and_list_parameters_of_the_nodes_parse_and_load(tmp_path):
     """Every node's parameter file reads through the same contract as the model's."""
-    from gear_vib_sim.params import ALL_SPECS
+    from gear_vib_sim.signal_processing.monitor_config import check_param, MONITOR_TABLE
     monitor = CONFIG.parent / 'monitor.yaml'
-    values = load_params_file(monitor, 'monitor')
-    assert values and all(name in ALL_SPECS for name in values)
-    assert parse_override('channel:=pinion_x_accel') == ('channel', 'pinion_x_accel')
-    assert parse_override('harmonics:=[1, 3]') == ('harmonics', [1, 3])
+    values = load_params_file(monitor, 'monitor', MONITOR_TABLE, check_param)
+    assert values and set(values) == set(MONITOR_TABLE)
+    assert parse_override('channel:=pinion_x_accel', MONITOR_TABLE) == ('channel',
+                                                                        'pinion_x_accel')
+    assert parse_override('harmonics:=[1, 3]', MONITOR_TABLE) == ('harmonics', [1, 3])
     assert parse_override("channels:=['gear_y_accel']") == ('channels', ['gear_y_accel'])
-    for text in ('channel:=3', 'harmonics:=[1.5]', 'harmonics:=[true]', "channels:=[1]"):
+    for text in ('channel:=3', 'harmonics:=[1.5]', 'harmonics:=[true]'):
         with pytest.raises(ParameterError):
-            parse_override(text)
+            parse_override(text, MONITOR_TABLE)
+    with pytest.raises(ParameterError):
+        parse_override('channels:=[1]')

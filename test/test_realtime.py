@@ -1,11 +1,11 @@
-"""Tests of the wall-clock pacing (gear_vib_sim.realtime): no drift, exact inverse, and the
+"""Tests of the wall-clock pacing (gear_vib_sim.signal_processing.realtime): no drift, exact inverse, and the
 lateness record the simulator node reports."""
 import math
 
 import numpy as np
 import pytest
 
-from gear_vib_sim.realtime import arrival_delay_s, Lateness, Pacer
+from gear_vib_sim.signal_processing.realtime import arrival_delay_s, Lateness, Pacer
 
 
 def test_due_is_exact_over_a_long_run_and_due_at_inverts_it():

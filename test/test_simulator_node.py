@@ -1,4 +1,5 @@
 """The simulator node over real DDS, in its own process, as a user runs it."""
+from fractions import Fraction
 import math
 import re
 import shutil
@@ -13,7 +14,8 @@ import pytest
 from rcl_interfaces.srv import DescribeParameters
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from gear_vib_sim.params import DEFAULT_CHANNELS
+from gear_vib_sim.physics.params import DEFAULT_CHANNELS
+from gear_vib_sim.signal_processing.stream import to_arrays
 
 from rosutil import LATCHED, ROOT, NodeProcess, Probe, block_of, stitch
 
@@ -44,19 +46,28 @@ def test_layout_channels_and_continuity(sim, probe):
     assert probe.spin_until(lambda: len(msgs) >= 40, 30), 'no vibration messages'
     first = block_of(msgs[0])
     dims = msgs[0].layout.dim
-    assert dims[0].label == 'samples' and dims[0].size == 1024
+    assert dims[0].label.startswith('samples;t0_ns=') and dims[0].size == 1024
     assert dims[1].size == len(first.labels) and dims[0].stride == 1024 * dims[1].size
     expected = ['time_s', 'pinion_angle_rad'] + [
         c + ('_mps2' if c.endswith('accel') else '_m') for c in DEFAULT_CHANNELS]
     assert list(first.labels) == expected
+    # the stamp: one t0 and rate for the stream, first_index continuing message by message
+    stamps = [block_of(m).stamp for m in msgs]
+    assert {(s.t0_ns, s.rate_hz) for s in stamps} == {(stamps[0].t0_ns, FS)}
+    assert all(b.first_index == a.first_index + 1024 for a, b in zip(stamps, stamps[1:]))
+    # every sample at t0 + k / fs to the nanosecond (exact rationals here), and the float
+    # time column the nearest float64 seconds to it
+    times = np.concatenate([to_arrays(m)[0] for m in msgs[-30:]])
+    k0 = stamps[-30].first_index
+    t0 = stamps[0].t0_ns
+    want = [t0 + int((Fraction(k0 + k) * 10 ** 9 / 51200 + Fraction(1, 2)) // 1)
+            for k in range(len(times))]
+    assert times.tolist() == want
     labels, rows = stitch(msgs[-30:])
     t = rows[:, 0]
-    dt = np.diff(t)
-    # float64 holds ROS time (~1.8e9 s) to 0.24 us: the sample period 19.53 us +/- 2 %
-    assert np.all(np.abs(dt * FS - 1) < 0.02), 'a sample is lost, duplicated or out of order'
-    assert abs((t[-1] - t[0]) - (len(t) - 1) / FS) < 1e-5
+    assert np.array_equal(t, times * 1e-9)
     angle = rows[:, 1]
-    speed = np.polyfit(t - t[0], angle, 1)[0]
+    speed = np.polyfit((times - times[0]) * 1e-9, angle, 1)[0]
     assert speed == pytest.approx(2000 * 2 * math.pi / 60, rel=1e-4)
     for i, lbl in enumerate(labels[2:], start=2):
         assert np.all(np.isfinite(rows[:, i])) and np.std(rows[:, i]) > 0, lbl

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from gear_vib_sim.geometry import GearPair
-from gear_vib_sim.paper import TABLE3, table3
-from gear_vib_sim.params import ParameterError, resolve
-from gear_vib_sim.stiffness import MeshStiffness, fillet_compliance, hertz_stiffness
+from gear_vib_sim.physics.geometry import GearPair
+from gear_vib_sim.physics.paper import TABLE3, table3
+from gear_vib_sim.physics.params import ParameterError, resolve
+from gear_vib_sim.physics.stiffness import MeshStiffness, fillet_compliance, hertz_stiffness
 
 
 def model(**changes):

@@ -1,10 +1,10 @@
 """The monitor's pure core: input checks, rolling windows, indicators -> alarms.
 
 :class:`Monitor` is everything the monitor node does except moving messages: it takes the
-fields of a ``vibration`` message (contract: :mod:`gear_vib_sim.channel_layout`) and the
+fields of a ``vibration`` message (contract: :mod:`gear_vib_sim.signal_processing.stream`) and the
 wall-clock time of its arrival, and gives back indicator frames, alarm transitions and, on
 request, the content of the diagnostic statuses.  No ROS import: the node
-(:mod:`gear_vib_sim.monitor_node`) only converts to and from messages.
+(:mod:`gear_vib_sim.ros.monitor_node`) only converts to and from messages.
 
 Pieces (definitions of the indicators: ``../shared/guides/monitoring.md``):
 
@@ -20,7 +20,7 @@ Pieces (definitions of the indicators: ``../shared/guides/monitoring.md``):
     the mean, kurtosis m4 / m2^2, crest factor max|x| / RMS);
   - the time-synchronous average (TSA) of the window's revolutions and its classical
     residual (TSA minus shaft orders 1..``n_shaft_orders`` and all mesh harmonics;
-    :func:`gear_vib_sim.indicators.decompose_tsa`): ``residual_rms``,
+    :func:`gear_vib_sim.signal_processing.indicators.decompose_tsa`): ``residual_rms``,
     ``residual_kurtosis``, ``residual_crest_factor``;
   - ``fm0`` (TSA), ``fm4`` (difference signal = residual minus first-order sidebands),
     ``na4`` (residual, normalised by the mean residual variance of every update since the
@@ -30,9 +30,9 @@ Pieces (definitions of the indicators: ``../shared/guides/monitoring.md``):
     of the 2 n amplitudes of harmonic h, ``ser`` the Sideband Energy Ratio of the first
     harmonic (sum of its min(n, 6) sidebands a side / its mesh amplitude).
 
-* alarms: one :class:`gear_vib_sim.alarms.IndicatorAlarm` per indicator whose group is
+* alarms: one :class:`gear_vib_sim.signal_processing.alarms.IndicatorAlarm` per indicator whose group is
   not 'disabled'; limits absolute or relative to a baseline learned over ``baseline_revs``
-  revolutions of updates; hysteresis and hold time as in :mod:`gear_vib_sim.alarms`.
+  revolutions of updates; hysteresis and hold time as in :mod:`gear_vib_sim.signal_processing.alarms`.
   Alarm times are the times of the vibration samples (the end of each window), so hold
   times mean the same in a faster-than-real-time replay.  STALE is decided on the wall
   clock: no usable message for ``stale_after_s``.
@@ -45,32 +45,19 @@ from collections import deque
 import dataclasses
 from dataclasses import dataclass
 import math
-from typing import Any, Mapping, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
-from . import channel_layout as layout
-from .alarms import AlarmBank, IndicatorAlarm, Level, SpecError, ThresholdSpec, Transition
+from . import stream as layout
+from .alarms import AlarmBank, IndicatorAlarm, Level, Transition
 from .indicators import (crest_factor, decompose_tsa, fm0, fm4, kurtosis, Moments,
                          NA4History, rms, RollingTSA, sideband_amplitudes,
                          sideband_energy_ratio)
-from .params import ALL_SPECS, check_value, MONITOR_ALARM_GROUPS, MONITOR_SPECS, ParameterError
+from .monitor_config import indicator_names, indicator_unit, MonitorConfig
 
-__all__ = [
-    'MONITOR_PARAMS', 'ALARM_MODES', 'BAD_INPUT', 'INDICATOR_INFO', 'check_param',
-    'monitor_defaults', 'MonitorConfig', 'indicator_names', 'alarm_group', 'indicator_unit',
-    'Frame', 'WindowEngine', 'Verdict', 'InputChecker', 'CheckStatus', 'Update', 'Monitor',
-]
-
-MONITOR_PARAMS: tuple[str, ...] = ('pinion_teeth', 'gear_teeth', *MONITOR_SPECS)
-"""Every parameter the monitor node declares."""
-
-ALARM_MODES = ('disabled', 'absolute', 'factor', 'sigma')
-_CHOICES: dict[str, tuple[str, ...]] = {
-    'watched_gear': ('pinion', 'gear'),
-    **{f'alarms.{g}.mode': ALARM_MODES for g in MONITOR_ALARM_GROUPS},
-}
-_ALARM_FIELDS = ('mode', 'warn', 'error', 'deadband_fraction', 'hold_s')
+__all__ = ['BAD_INPUT', 'Frame', 'WindowEngine', 'Verdict', 'InputChecker', 'CheckStatus',
+           'Update', 'Monitor']
 
 BAD_INPUT: dict[str, str] = {
     'layout': 'wrong layout',
@@ -84,217 +71,11 @@ BAD_INPUT: dict[str, str] = {
 }
 """Kinds of bad input, counted separately (key: counter name, value: what the user sees)."""
 
-INDICATOR_INFO: dict[str, tuple[str, str]] = {
-    'rms': ('signal', 'RMS of the raw signal over the window (about its mean)'),
-    'kurtosis': ('1', 'kurtosis m4 / m2^2 of the raw signal over the window'),
-    'crest_factor': ('1', 'crest factor max|x| / RMS of the raw signal over the window'),
-    'residual_rms': ('signal', 'RMS of the TSA residual'),
-    'residual_kurtosis': ('1', 'kurtosis of the TSA residual'),
-    'residual_crest_factor': ('1', 'crest factor of the TSA residual'),
-    'fm0': ('1', 'FM0: peak-to-peak of the TSA / sum of the mesh-harmonic amplitudes'),
-    'fm4': ('1', 'FM4: kurtosis of the TSA difference signal'),
-    'na4': ('1', 'NA4: m4 of the residual / (mean residual variance of the run)^2'),
-    'ser': ('1', 'Sideband Energy Ratio of the first harmonic'),
-}
-"""Indicators besides the per-harmonic ``sideband_h<h>``: (unit, description); unit
-'signal' is the watched channel's unit."""
-
 _RATE_TOLERANCE = 0.005     # relative change of the block sample rate that counts as changed
 _GAP_PERIODS = 1.5          # a step of more than this many sample periods is a gap
 _RESYNC_BLOCKS = 3          # continuous blocks behind the stream that mean it restarted
 _MAX_BUFFER = 1 << 22       # raw samples kept at most (a crawling shaft)
 
-
-# -- parameters ---------------------------------------------------------------------------
-def check_param(name: str, value: Any) -> Any:
-    """Check one monitor parameter (type, range, choices) and return it in its type.
-
-    Handles the kinds :func:`gear_vib_sim.params.check_value` does not (strings with their
-    choices, the integer list ``harmonics``); raises ParameterError naming ``name``.
-    """
-    if name not in MONITOR_PARAMS:
-        raise ParameterError(name, 'not a parameter of the monitor')
-    spec = ALL_SPECS[name]
-    if spec.kind is str:
-        if value is False and name.endswith('.mode'):
-            return 'disabled'      # YAML reads a bare off / no / false as false
-        if not isinstance(value, str):
-            raise ParameterError(name, f'must be a string, got {value!r}')
-        choices = _CHOICES.get(name)
-        if choices is not None and value not in choices:
-            raise ParameterError(name, f'must be one of {", ".join(choices)}, got {value!r}')
-        if name == 'channel' and not value.strip():
-            raise ParameterError(name, 'must name a channel')
-        return value
-    if name == 'harmonics':
-        if (not isinstance(value, (list, tuple)) or not value
-                or not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool)
-                           for v in value)):
-            raise ParameterError(name, f'must be a non-empty list of integers, got {value!r}')
-        out = [int(v) for v in value]
-        if min(out) < 1:
-            raise ParameterError(name, f'harmonics must be >= 1, got {out}')
-        if len(set(out)) != len(out):
-            raise ParameterError(name, f'a harmonic is listed twice: {out}')
-        return out
-    return check_value(name, value)
-
-
-def monitor_defaults() -> dict[str, Any]:
-    """Default value of every monitor parameter (a fresh dict)."""
-    out = {}
-    for n in MONITOR_PARAMS:
-        d = ALL_SPECS[n].default
-        out[n] = list(d) if isinstance(d, list) else d
-    return out
-
-
-def _default_alarms() -> dict[str, dict[str, Any]]:
-    return {g: {f: ALL_SPECS[f'alarms.{g}.{f}'].default for f in _ALARM_FIELDS}
-            for g in MONITOR_ALARM_GROUPS}
-
-
-def indicator_names(harmonics: Sequence[int]) -> list[str]:
-    """The indicators of a configuration, in publishing order."""
-    return [*INDICATOR_INFO, *(f'sideband_h{h}' for h in harmonics)]
-
-
-def alarm_group(indicator: str) -> str:
-    """The parameter group (``alarms.<group>.*``) of an indicator."""
-    return 'sidebands' if indicator.startswith('sideband_h') else indicator
-
-
-def indicator_unit(indicator: str, channel_unit: str) -> str:
-    """Unit of an indicator given the watched channel's unit ('' if unknown)."""
-    kind = MONITOR_ALARM_GROUPS[alarm_group(indicator)][0]
-    return channel_unit if kind == 'signal' else '1'
-
-
-@dataclass(frozen=True)
-class MonitorConfig:
-    """A validated set of monitor parameters (build it with :meth:`from_params`)."""
-
-    channel: str = 'pinion_y_accel'
-    watched_gear: str = 'pinion'
-    pinion_teeth: int = 30
-    gear_teeth: int = 25
-    window_revs: int = 10
-    update_revs: int = 5
-    points_per_rev: int = 2048
-    harmonics: tuple[int, ...] = (1, 2, 3, 4)
-    n_sidebands: int = 6
-    n_shaft_orders: int = 2
-    baseline_revs: int = 100
-    stale_after_s: float = 2.0
-    diagnostics_period_s: float = 1.0
-    bad_input_hold_s: float = 5.0
-    min_speed_rpm: float = 30.0
-    hardware_id: str = ''
-    alarms: Mapping[str, Mapping[str, Any]] = dataclasses.field(
-        default_factory=lambda: _default_alarms())
-
-    @classmethod
-    def from_params(cls, values: Mapping[str, Any] | None = None,
-                    changed: set[str] | None = None) -> MonitorConfig:
-        """Defaults, then ``values``; each checked, then their consistency.
-
-        Raises ParameterError naming a parameter (when the rule involves several, the one
-        in ``changed`` if any, so a rejected update names what the user just set).
-        """
-        v = monitor_defaults()
-        for name, value in (values or {}).items():
-            if name in MONITOR_PARAMS:
-                v[name] = check_param(name, value)
-        alarms = {g: {f: v[f'alarms.{g}.{f}'] for f in _ALARM_FIELDS}
-                  for g in MONITOR_ALARM_GROUPS}
-        cfg = cls(channel=v['channel'], watched_gear=v['watched_gear'],
-                  pinion_teeth=v['pinion_teeth'], gear_teeth=v['gear_teeth'],
-                  window_revs=v['window_revs'], update_revs=v['update_revs'],
-                  points_per_rev=v['points_per_rev'], harmonics=tuple(v['harmonics']),
-                  n_sidebands=v['n_sidebands'], n_shaft_orders=v['n_shaft_orders'],
-                  baseline_revs=v['baseline_revs'], stale_after_s=v['stale_after_s'],
-                  diagnostics_period_s=v['diagnostics_period_s'],
-                  bad_input_hold_s=v['bad_input_hold_s'], min_speed_rpm=v['min_speed_rpm'],
-                  hardware_id=v['hardware_id'], alarms=alarms)
-        cfg._check(changed or set())
-        return cfg
-
-    def _check(self, changed: set[str]) -> None:
-        def pick(*names: str) -> str:
-            return next((n for n in names if n in changed), names[0])
-
-        teeth_name = f'{self.watched_gear}_teeth'
-        z = self.teeth
-        if self.update_revs > self.window_revs:
-            raise ParameterError(pick('update_revs', 'window_revs'),
-                                 f'update_revs ({self.update_revs}) must not exceed '
-                                 f'window_revs ({self.window_revs})')
-        if 2 * self.n_sidebands >= z:
-            raise ParameterError(pick('n_sidebands', teeth_name),
-                                 f'{self.n_sidebands} sidebands a side overlap those of the '
-                                 f'next mesh harmonic ({teeth_name} = {z}); at most '
-                                 f'{(z - 1) // 2}')
-        if self.n_shaft_orders >= z - self.n_sidebands:
-            raise ParameterError(pick('n_shaft_orders', 'n_sidebands', teeth_name),
-                                 f'shaft orders 1..{self.n_shaft_orders} reach the sidebands '
-                                 f'of the mesh order {z}')
-        top = max(self.harmonics) * z + self.n_sidebands
-        if top >= self.points_per_rev // 2:
-            raise ParameterError(pick('harmonics', 'points_per_rev', 'n_sidebands', teeth_name),
-                                 f'shaft order {top} (harmonic {max(self.harmonics)} + '
-                                 f'{self.n_sidebands} sidebands) is not below the TSA '
-                                 f'Nyquist order points_per_rev / 2 = {self.points_per_rev // 2}')
-        for name in indicator_names(self.harmonics):
-            try:
-                self.threshold_spec(name)
-            except SpecError as err:
-                g = alarm_group(name)
-                field = {'deadband': 'deadband_fraction'}.get(err.field, err.field)
-                if field not in _ALARM_FIELDS:
-                    field = 'warn'
-                param = f'alarms.{g}.{field}'
-                if field in ('warn', 'error'):
-                    param = pick(param, f'alarms.{g}.warn', f'alarms.{g}.error',
-                                 f'alarms.{g}.mode')
-                raise ParameterError(param, err.reason) from None
-
-    @property
-    def teeth(self) -> int:
-        """Teeth of the wheel on the watched shaft (its mesh order)."""
-        return self.pinion_teeth if self.watched_gear == 'pinion' else self.gear_teeth
-
-    @property
-    def other_teeth(self) -> int:
-        return self.gear_teeth if self.watched_gear == 'pinion' else self.pinion_teeth
-
-    @property
-    def shaft_channel(self) -> str:
-        """Name of the shaft angle channel (``pinion_angle`` or ``gear_angle``)."""
-        return f'{self.watched_gear}_angle'
-
-    @property
-    def baseline_windows(self) -> int:
-        """Indicator updates that form the baseline."""
-        return max(1, math.ceil(self.baseline_revs / self.update_revs))
-
-    def structure(self) -> tuple:
-        """What the windows, indicator set and baselines depend on (a change rebuilds)."""
-        return (self.channel, self.watched_gear, self.teeth, self.window_revs,
-                self.update_revs, self.points_per_rev, self.harmonics, self.n_sidebands,
-                self.n_shaft_orders)
-
-    def threshold_spec(self, indicator: str) -> ThresholdSpec | None:
-        """The alarm spec of an indicator, None when its group is 'disabled'."""
-        a = self.alarms[alarm_group(indicator)]
-        if a['mode'] == 'disabled':
-            return None
-        return ThresholdSpec(
-            name=indicator, warn=float(a['warn']), error=float(a['error']),
-            mode='absolute' if a['mode'] == 'absolute' else 'relative',
-            basis='sigma' if a['mode'] == 'sigma' else 'factor', direction='above',
-            deadband=float(a['deadband_fraction']), deadband_mode='fraction',
-            hold_s=float(a['hold_s']), stale_after_s=float(self.stale_after_s),
-            baseline_windows=self.baseline_windows)
 
 
 # -- windows and indicators ---------------------------------------------------------------
@@ -456,6 +237,7 @@ class Verdict:
     new_segment: bool = False
     kinds: tuple[str, ...] = ()
     reason: str = ''
+    lost: int = 0
 
 
 class InputChecker:
@@ -522,8 +304,10 @@ class InputChecker:
             return self._behind(t, a, fs, period)
         self._behind_count = 0
         if step > _GAP_PERIODS * period:
-            return self._start(t, a, fs, ('gap',), f'a gap of {step * 1e3:.3f} ms '
-                                                   f'({step / period - 1:.0f} samples missing)')
+            lost = max(int(round(step / period)) - 1, 1)
+            verdict = self._start(t, a, fs, ('gap',), f'a gap of {step * 1e3:.3f} ms '
+                                                      f'({lost} samples missing)')
+            return dataclasses.replace(verdict, lost=lost)
         if not a[0] > self._a_end:
             return self._start(t, a, fs, ('angle',), 'the shaft angle went back')
         self._continue(t, a)
@@ -661,6 +445,9 @@ class Monitor:
         self._t_max = -math.inf
         self._columns: tuple | None = None
         self._layout: tuple | None = None     # the last layout that decoded
+        self.origin_ns: int | None = None     # internal times are seconds after this
+        self.lost_samples = 0
+        self._loss: deque[tuple[float, int]] = deque()     # (wall time, samples lost)
         self.checker = InputChecker()
         self._build()
 
@@ -738,7 +525,7 @@ class Monitor:
                              f'[{", ".join(block.labels)}]', wall_now, t_now)
         it, ia, ix = columns
         d = block.data
-        t = np.ascontiguousarray(d[:, it])
+        t = self._times(block, it)
         a = np.ascontiguousarray(d[:, ia])
         x = np.ascontiguousarray(d[:, ix])
         verdict = self.checker.check(t, a, x)
@@ -749,7 +536,10 @@ class Monitor:
                     ~(np.isfinite(t) & np.isfinite(a) & np.isfinite(x))))
             if not verdict.accept:
                 return self._bad(kind, verdict.reason, wall_now, t_now)
-            self._count(kind, verdict.reason, wall_now)
+            if verdict.lost:
+                self._lose(verdict.lost, verdict.reason, wall_now)
+            else:
+                self._count(kind, verdict.reason, wall_now)
         self.accepted += 1
         self._wall_ok = wall_now
         self._stale = False
@@ -804,7 +594,7 @@ class Monitor:
         """:meth:`on_messages` for a clean batch, or None (nothing changed) when any of
         its messages needs :meth:`on_message`."""
         c = self.config
-        if self._slow or self._columns is None:
+        if self._slow or self._columns is None or self._loss:
             return None
         blocks = []
         for m in messages:
@@ -817,7 +607,8 @@ class Monitor:
                 return None
             blocks.append(block)
         it, ia, ix = self._columns[1:]
-        t, a, x = (np.concatenate([b.data[:, i] for b in blocks]) for i in (it, ia, ix))
+        t = np.concatenate([self._times(b, it) for b in blocks])
+        a, x = (np.concatenate([b.data[:, i] for b in blocks]) for i in (ia, ix))
         ends = np.cumsum([b.n for b in blocks])
         starts = ends - np.array([b.n for b in blocks])
         last = ends - 1
@@ -847,6 +638,9 @@ class Monitor:
         """One accepted block into the windows; a frame it completes goes to the alarms."""
         frame = self.engine.push(t, a, x)
         if frame is not None:
+            origin_s = self.origin_ns * 1e-9
+            frame = dataclasses.replace(frame, t_s=frame.t_s + origin_s,
+                                        t_start_s=frame.t_start_s + origin_s)
             frames.append(frame)
             self.last_frame = frame
             self.updates += 1
@@ -855,7 +649,7 @@ class Monitor:
 
     def _decode(self, dim_labels: Sequence[str], dim_sizes: Sequence[int],
                 dim_strides: Sequence[int], data_offset: int, data: Any) -> layout.Block:
-        """:func:`gear_vib_sim.channel_layout.decode`, without parsing the labels again
+        """:func:`gear_vib_sim.signal_processing.stream.decode`, without parsing the labels again
         when the layout is the last one that decoded (only the data length can differ)."""
         key = (tuple(dim_labels), tuple(dim_sizes), tuple(dim_strides))
         known = self._layout
@@ -881,6 +675,36 @@ class Monitor:
                              block.labels.index(lx))
             self._channel_unit = layout.split_label(lx)[1]
         return self._columns[1:]
+
+    def _times(self, block: layout.Block, it: int) -> np.ndarray:
+        """Sample times in seconds after :attr:`origin_ns` (the first block's time):
+        exact from the block's stamp, else its ``time_s`` column."""
+        if self.origin_ns is None:
+            self.origin_ns = (block.stamp.t0_ns if block.stamp is not None
+                              else int(round(float(block.data[0, it]) * 1e9)))
+        if block.stamp is not None:
+            return block.stamp.times_s(block.n, self.origin_ns)
+        return block.data[:, it] - self.origin_ns * 1e-9
+
+    def _lose(self, samples: int, reason: str, wall_now: float) -> None:
+        """A gap between messages: counted, and kept for the loss rate of the window."""
+        self.counters['gap'] += 1
+        self.lost_samples += samples
+        self.last_bad = f'{BAD_INPUT["gap"]}: {reason}'
+        self._loss.append((wall_now, samples))
+
+    def loss_fraction(self, wall_now: float) -> float:
+        """Samples lost over the last ``loss_window_s`` of arrival time, as a fraction of
+        the samples a full window holds at the stream's rate (so a single lost message in
+        the first seconds is not a large fraction)."""
+        c = self.config
+        while self._loss and wall_now - self._loss[0][0] > c.loss_window_s:
+            self._loss.popleft()
+        lost = sum(s for _, s in self._loss)
+        fs = self.checker.sample_rate_hz
+        if not lost or not fs > 0:
+            return 0.0
+        return lost / (lost + c.loss_window_s * fs)
 
     def _count(self, kind: str, reason: str, wall_now: float) -> None:
         self.counters[kind] += 1
@@ -919,6 +743,10 @@ class Monitor:
             return Level.STALE, f'no vibration message for {since_ok:.1f} s'
         if self._wall_bad is not None and wall_now - self._wall_bad <= c.bad_input_hold_s:
             return Level.WARN, f'bad input {wall_now - self._wall_bad:.1f} s ago: {self.last_bad}'
+        loss = self.loss_fraction(wall_now)
+        if loss > c.max_loss_fraction:
+            return Level.WARN, (f'{100 * loss:.2f} % of the samples lost over the last '
+                                f'{c.loss_window_s:g} s (limit {100 * c.max_loss_fraction:g} %)')
         if self.accepted == 0:
             return Level.OK, 'waiting for the first vibration message'
         if self._slow:
@@ -966,6 +794,10 @@ class Monitor:
             *((f'bad input: {text} (messages)', str(self.counters[k]))
               for k, text in BAD_INPUT.items()),
             ('NaN or Inf samples', str(self.non_finite_samples)),
+            ('lost samples (total)', str(self.lost_samples)),
+            (f'loss over the last {c.loss_window_s:g} s (%)',
+             f'{100 * self.loss_fraction(wall_now):.3f}'),
+            ('loss warn limit (%)', _fmt(100 * c.max_loss_fraction)),
             ('stream restarts (time went back)', str(ks.restarts)),
             ('last bad input', self.last_bad or 'none'),
             ('sample rate (Hz)', _fmt(ks.sample_rate_hz)),

@@ -2,7 +2,7 @@
 
 Time-domain RMS, kurtosis and crest factor (paper Eqs. 23-24) of the raw signal; from the
 time-synchronous average over whole pinion revolutions (angle from the ``pinion_angle``
-channel; the band-limited chirp-z TSA of :mod:`gear_vib_sim.order_spectrum` at constant
+channel; the band-limited chirp-z TSA of :mod:`gear_vib_sim.signal_processing.order_spectrum` at constant
 speed, the spline TSA otherwise): the mesh-harmonic and sideband amplitudes (exact
 shaft-order bins), the residual (TSA minus regular: shaft orders 1-2 and the mesh
 harmonics) with its RMS and kurtosis, FM0, FM4 (on the difference signal) and SER; and,
@@ -17,8 +17,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from . import indicators as ind
-from .order_spectrum import SpeedVariationError, tsa_chirp_z
+from ..signal_processing import indicators as ind
+from ..signal_processing.order_spectrum import SpeedVariationError, tsa_chirp_z
 from .recording import Recording
 
 __all__ = ['indicator_report']

@@ -4,7 +4,7 @@
     gear-vib monitor --ros-args --params-file config/monitor.yaml
 
 Subscribes to ``vibration`` (std_msgs/Float64MultiArray, the contract of
-:mod:`gear_vib_sim.channel_layout`; best-effort QoS, so it hears best-effort and reliable
+:mod:`gear_vib_sim.signal_processing.stream`; best-effort QoS, so it hears best-effort and reliable
 publishers) and publishes, every update of the rolling windows (every ``update_revs``
 revolutions of the watched shaft; each of these topics only while someone subscribes):
 
@@ -20,55 +20,47 @@ revolutions of the watched shaft; each of these topics only while someone subscr
   harmonic, columns k = -n..n; the labels list them;
 * ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, reliable, every
   ``diagnostics_period_s`` and at once on a level change): one status per check named
-  ``<fully qualified node name>: <check>`` with ``hardware_id``: ``input`` (stream health,
+  ``<fully qualified node name>: <check>`` (``<node name>: <check>`` with
+  ``diagnostic_updater.use_fqn:=false``) with ``hardware_id``: ``input`` (stream health,
   counters of every kind of bad input) and one per indicator (value, limits, baseline,
   settings as KeyValues with units);
 * ``alarm`` (diagnostic_msgs/DiagnosticStatus, reliable): one message per level change of
   any check (its new level; from, to, reason, value and limit as KeyValues), also logged.
 
 Service ``~/reset_baseline`` (std_srvs/Trigger) learns the baselines again.  Parameters
-(``gear-vib``'s parameter contract, :data:`gear_vib_sim.params.MONITOR_SPECS`, plus
+(``gear-vib``'s parameter contract, :data:`gear_vib_sim.physics.params.MONITOR_SPECS`, plus
 ``pinion_teeth`` and ``gear_teeth``) are validated in the on-set callback (rejected with a
 reason naming the parameter) and applied in the post-set callback.  No signal processing
-here: :mod:`gear_vib_sim.monitor` does it all.
+here: :mod:`gear_vib_sim.signal_processing.monitor` does it all.
 """
 from __future__ import annotations
 
-import os  # noqa: I100
+import math
+import sys
+import time
+from typing import Any
 
-# Busy-waiting OpenBLAS worker threads would count as CPU time of this node (the products
-# here are far too small to gain from threads): one thread, set before numpy loads BLAS.
-for _var in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS'):
-    os.environ.setdefault(_var, '1')
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+import numpy as np
+from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64, Float64MultiArray
+from std_srvs.srv import Trigger
 
-import array  # noqa: E402, I100, I202
-import ctypes  # noqa: E402
-import math  # noqa: E402
-import re  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from typing import Any  # noqa: E402
+from .messages import array_message, fields
+from .node_main import run_node
+from .parameters import coerce_types, descriptor, plain, result, validated
+from .process import keep_freed_memory, pin_blas_threads
+from ..signal_processing import stream as layout
+from ..signal_processing.alarms import Level, Transition
+from ..signal_processing.monitor import Frame, Monitor
+from ..signal_processing.monitor_config import (check_param, indicator_unit, MONITOR_PARAMS,
+                                                MONITOR_TABLE, MonitorConfig)
+from ..signal_processing.realtime import arrival_delay_s
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
-import rclpy  # noqa: E402
-from rclpy.event_handler import PublisherEventCallbacks  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension  # noqa: E402
-from std_srvs.srv import Trigger  # noqa: E402
-
-from . import channel_layout as layout  # noqa: E402
-from .alarms import Level, Transition  # noqa: E402
-from .monitor import (check_param, Frame, indicator_unit, Monitor,  # noqa: E402
-                      MONITOR_PARAMS, MonitorConfig)
-from .params import ALL_SPECS  # noqa: E402
-from .node_main import run_node  # noqa: E402
-from .realtime import arrival_delay_s  # noqa: E402
-from .ros_params import coerce_integers, descriptor, result, validated  # noqa: E402
-
-__all__ = ['MonitorNode', 'MonitorView', 'keep_freed_memory', 'main', 'pin_blas_threads',
-           'spin_batched']
+__all__ = ['MonitorNode', 'main', 'spin_batched']
 
 INPUT_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.BEST_EFFORT,
                        history=HistoryPolicy.KEEP_LAST)
@@ -87,72 +79,8 @@ _LEVEL_BYTES = {Level.OK: DiagnosticStatus.OK, Level.WARN: DiagnosticStatus.WARN
                 Level.ERROR: DiagnosticStatus.ERROR, Level.STALE: DiagnosticStatus.STALE}
 
 
-def pin_blas_threads() -> None:
-    """One OpenBLAS thread even if numpy was imported before this module (``gear-vib``)."""
-    try:
-        with open('/proc/self/maps', encoding='utf-8') as f:
-            paths = sorted(set(re.findall(r'(/\S*openblas\S*\.so\S*)', f.read())))
-    except OSError:
-        return
-    for path in paths:
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for sym in ('openblas_set_num_threads', 'scipy_openblas_set_num_threads64_',
-                    'scipy_openblas_set_num_threads'):
-            fn = getattr(lib, sym, None)
-            if fn is not None:
-                fn(1)
-                break
-
-
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3     # glibc's mallopt parameters (malloc.h)
-
-
-def keep_freed_memory(trim_bytes: int = 64 << 20, mmap_bytes: int = 16 << 20) -> bool:
-    """Let glibc keep freed heap memory for reuse (``mallopt``; False where there is no
-    glibc).  The indicator updates allocate and free a few MB of numpy temporaries ten
-    times a second; by default glibc returns the top of the heap to the system each time
-    and the next update faults the pages in again (several hundred page faults a second
-    in the node, measured).  The heap now keeps up to ``trim_bytes`` free, and blocks
-    below ``mmap_bytes`` come from the heap, not from their own mapping."""
-    try:
-        libc = ctypes.CDLL('libc.so.6')
-        mallopt = libc.mallopt
-    except (OSError, AttributeError):
-        return False
-    return bool(mallopt(_M_TRIM_THRESHOLD, int(trim_bytes))
-                and mallopt(_M_MMAP_THRESHOLD, int(mmap_bytes)))
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, (tuple, array.array)) or (
-            hasattr(value, 'tolist') and not isinstance(value, str)):
-        return list(value)
-    return value
-
-
 def _fmt(v: float) -> str:
     return f'{v:.6g}' if v is not None else 'off'
-
-
-def _fields(msg: Float64MultiArray) -> tuple:
-    """A vibration message as the fields :meth:`Monitor.on_message` takes."""
-    dims = msg.layout.dim
-    return ([d.label for d in dims], [d.size for d in dims], [d.stride for d in dims],
-            msg.layout.data_offset, msg.data)
-
-
-def _array_message(dims: list[tuple[str, int]], rows: list[float]) -> Float64MultiArray:
-    msg = Float64MultiArray()
-    n_cols = dims[1][1]
-    msg.layout.dim = [MultiArrayDimension(label=dims[0][0], size=dims[0][1],
-                                          stride=dims[0][1] * n_cols),
-                      MultiArrayDimension(label=dims[1][0], size=n_cols, stride=n_cols)]
-    msg.layout.data_offset = 0
-    msg.data = array.array('d', rows)
-    return msg
 
 
 class MonitorNode(Node):
@@ -165,7 +93,7 @@ class MonitorNode(Node):
         self._values = self._declare()
         config = MonitorConfig.from_params(self._values)
         self._monitor = Monitor(config, time.monotonic())
-        self._prefix = self.get_fully_qualified_name()
+        self._prefix = self.get_fully_qualified_name() if config.use_fqn else self.get_name()
         self._sub = self.create_subscription(Float64MultiArray, 'vibration',
                                              self._on_vibration, INPUT_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
@@ -180,7 +108,7 @@ class MonitorNode(Node):
         self._all_labels: tuple = (None, '', 0)
         self._make_publishers()
         self._reset_srv = self.create_service(Trigger, '~/reset_baseline', self._on_reset)
-        self.add_pre_set_parameters_callback(coerce_integers)
+        self.add_pre_set_parameters_callback(coerce_types(MONITOR_TABLE))
         self.add_on_set_parameters_callback(self._on_set)
         self.add_post_set_parameters_callback(self._post_set)
         # STALE is checked where diagnostic_updater checks it: at every diagnostics period
@@ -197,9 +125,9 @@ class MonitorNode(Node):
     def _declare(self) -> dict[str, Any]:
         values = {}
         for name in MONITOR_PARAMS:
-            spec = ALL_SPECS[name]
+            spec = MONITOR_TABLE[name]
             param = self.declare_parameter(name, spec.default, descriptor(spec))
-            values[name] = check_param(name, _plain(param.value))
+            values[name] = check_param(name, plain(param.value))
         return values
 
     def _make_publishers(self) -> None:
@@ -235,7 +163,7 @@ class MonitorNode(Node):
         (:meth:`Monitor.on_messages`: the checks are done once for a clean batch); the
         wall and ROS clocks are read once per batch."""
         sub = self._sub
-        batch = [] if first is None else [_fields(first)]
+        batch = [] if first is None else [fields(first)]
         if first is not None:
             self._received_ns = None           # the executor does not tell when
         for _ in range(MAX_BATCH):
@@ -243,7 +171,7 @@ class MonitorNode(Node):
                 taken = sub.handle.take_message(sub.msg_type, sub.raw)
             if taken is None:
                 break
-            batch.append(_fields(taken[0]))
+            batch.append(fields(taken[0]))
             self._received_ns = taken[1].get('received_timestamp') or None
         if batch:
             self._process(batch, time.monotonic(), self._now())
@@ -287,11 +215,9 @@ class MonitorNode(Node):
             c = self._monitor.config
             n = c.n_sidebands
             sb = f.sidebands
-            self._sb_pub.publish(_array_message(
-                [('harmonics:' + ','.join(str(h) for h in c.harmonics), sb.shape[0]),
-                 ('sideband_order:' + ','.join(str(k) for k in range(-n, n + 1)),
-                  sb.shape[1])],
-                sb.ravel().tolist()))
+            self._sb_pub.publish(array_message(
+                ['sideband_order:' + ','.join(str(k) for k in range(-n, n + 1))], sb,
+                'harmonics:' + ','.join(str(h) for h in c.harmonics)))
 
     def _publish_all(self, f: Frame, unit: str) -> None:
         key = (tuple(f.values), unit)
@@ -304,8 +230,7 @@ class MonitorNode(Node):
             self._all_labels = (key, ','.join(labels), len(labels))
         _, text, n_labels = self._all_labels
         row = [f.t_s, f.t_start_s, f.speed_rpm, float(f.revs), *f.values.values()]
-        self._all_pub.publish(_array_message([(layout.SAMPLES_LABEL, 1), (text, n_labels)],
-                                             row))
+        self._all_pub.publish(array_message([text], np.array([row])))
 
     # -- clock and diagnostics ------------------------------------------------------------
     def _on_period(self) -> None:
@@ -372,7 +297,7 @@ class MonitorNode(Node):
     # -- parameters -----------------------------------------------------------------------
     @staticmethod
     def _changes(parameters) -> dict[str, Any]:
-        return {p.name: _plain(p.value) for p in parameters if p.name in MONITOR_PARAMS}
+        return {p.name: plain(p.value) for p in parameters if p.name in MONITOR_PARAMS}
 
     def _on_set(self, parameters):
         """Validate only: each value, then the whole set (rclpy checked the ranges)."""
@@ -403,97 +328,6 @@ class MonitorNode(Node):
         self._emit(transitions)
 
 
-def _row(msg: Float64MultiArray, strip_units: bool) -> dict[str, float]:
-    labels = msg.layout.dim[1].label.split(',') if len(msg.layout.dim) == 2 else []
-    if strip_units:
-        labels = [layout.split_label(lbl)[0] for lbl in labels]
-    return dict(zip(labels, (float(v) for v in msg.data)))
-
-
-def _level(level: Any) -> int:
-    return level[0] if isinstance(level, (bytes, bytearray)) else int(level)
-
-
-class MonitorView:
-    """A client of a running simulator and monitor: their outputs as plain Python values.
-
-    The ROS side of ``gear-vib demo`` (:mod:`gear_vib_sim.demo` is a pure front-end).
-    Subscribes in ``namespace`` to ``fault_state`` (full labels: ``crack_length_m``, ...),
-    ``indicators/all`` (names without unit suffix: ``fm4``, ``residual_rms``, ...) and
-    ``alarm``, and to ``/diagnostics`` (the statuses of ``<namespace>/monitor``), and calls
-    ``on_fault(dict)``, ``on_frame(dict)``, ``on_alarm(check, level, message)`` and
-    ``on_diagnostics([(check, level, message, {key: value})])``; levels are ints 0..3.
-    Creates its own context with rclpy's signal handlers off (the caller handles SIGINT).
-    """
-
-    def __init__(self, namespace: str, on_fault, on_frame, on_alarm, on_diagnostics):
-        from rclpy.context import Context
-        from rclpy.qos import DurabilityPolicy
-        from rclpy.signals import SignalHandlerOptions
-        self.ns = '/' + namespace.strip('/')
-        self._prefix = f'{self.ns}/monitor: '
-        self.context = Context()
-        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node('demo_view', namespace=self.ns, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        deep = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
-        n = self.node
-        n.create_subscription(Float64MultiArray, 'fault_state',
-                              lambda m: on_fault(_row(m, False)), latched)
-        n.create_subscription(Float64MultiArray, 'indicators/all',
-                              lambda m: on_frame(_row(m, True)), deep)
-
-        def alarm(m: DiagnosticStatus) -> None:
-            if m.name.startswith(self._prefix):
-                on_alarm(m.name[len(self._prefix):], _level(m.level), m.message)
-
-        def diagnostics(m: DiagnosticArray) -> None:
-            out = [(st.name[len(self._prefix):], _level(st.level), st.message,
-                    {kv.key: kv.value for kv in st.values})
-                   for st in m.status if st.name.startswith(self._prefix)]
-            if out:
-                on_diagnostics(out)
-        n.create_subscription(DiagnosticStatus, 'alarm', alarm, deep)
-        n.create_subscription(DiagnosticArray, '/diagnostics', diagnostics, RELIABLE)
-
-    def spin_once(self, timeout_s: float) -> None:
-        self.executor.spin_once(timeout_sec=timeout_s)
-
-    def set_parameters(self, node_name: str, values: dict[str, float],
-                       timeout_s: float = 5.0) -> str:
-        """Set DOUBLE parameters of ``<namespace>/<node_name>`` in one SetParameters call
-        (as ``ros2 param set`` does); returns '' on success, else the reason."""
-        from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-        from rcl_interfaces.srv import SetParameters
-        client = self.node.create_client(SetParameters,
-                                         f'{self.ns}/{node_name}/set_parameters')
-        try:
-            if not client.wait_for_service(timeout_sec=timeout_s):
-                return f'no {self.ns}/{node_name}/set_parameters service'
-            req = SetParameters.Request()
-            req.parameters = [Parameter(name=k, value=ParameterValue(
-                type=ParameterType.PARAMETER_DOUBLE, double_value=float(v)))
-                for k, v in values.items()]
-            future = client.call_async(req)
-            end = time.monotonic() + timeout_s
-            while not future.done() and time.monotonic() < end:
-                self.executor.spin_once(timeout_sec=0.05)
-            if not future.done():
-                return 'set_parameters did not answer'
-            bad = [r.reason for r in future.result().results if not r.successful]
-            return '; '.join(bad)
-        finally:
-            self.node.destroy_client(client)
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-
-
 def spin_batched(executor: SingleThreadedExecutor, node: MonitorNode,
                  period: float = WAKE_PERIOD_S, serve_s: float = SERVE_PERIOD_S) -> None:
     """Spin with few wake-ups: the vibration messages queued meanwhile are taken in one go
@@ -503,7 +337,7 @@ def spin_batched(executor: SingleThreadedExecutor, node: MonitorNode,
     microseconds); only one per ``serve_s`` goes through the executor (timers, services
     such as set_parameters), since building the executor's wait set costs about 0.8 ms,
     more than the messages' processing.  The next wake-up is when the message completing
-    the next indicator update will have arrived (:func:`gear_vib_sim.realtime.
+    the next indicator update will have arrived (:func:`gear_vib_sim.signal_processing.realtime.
     arrival_delay_s`, from :meth:`WindowEngine.stream_time_to_update` and the arrival of
     the last message) if that is within ``2 * period``, else ``period`` later: about one
     wake-up per update, and batching adds little to an alarm's latency.  The executor's

@@ -1,6 +1,6 @@
 """Consistency checks across parameters, cheap enough for a set-parameters callback.
 
-:func:`gear_vib_sim.params.check_value` checks one value against its range; this module
+:func:`gear_vib_sim.physics.params.check_value` checks one value against its range; this module
 checks a whole set: the gear pair can be built (no interference, bores inside the root
 circles, ...), the crack fits the tooth, and the sample rate resolves the mesh harmonics
 asked for.  It builds no stiffness curve (a few tens of microseconds).

@@ -1,6 +1,6 @@
 """Band-limited time-synchronous average by a chirp-z transform (no resampling).
 
-The TSA of :mod:`gear_vib_sim.indicators` resamples the signal to an angle grid with a
+The TSA of :mod:`gear_vib_sim.signal_processing.indicators` resamples the signal to an angle grid with a
 cubic spline; content near the Nyquist frequency (a gear's acceleration has plenty: the
 stiffness jumps) comes back as images between the mesh harmonics.  This module computes
 the same average in the order domain instead: over a record of whole revolutions at a

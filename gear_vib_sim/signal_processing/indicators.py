@@ -943,7 +943,7 @@ class PipelineConfig:
     @classmethod
     def from_params(cls, params: Mapping[str, object], **overrides: object) -> PipelineConfig:
         """From the package parameters (``pinion_teeth``, ``pinion_speed_rpm``,
-        ``sample_rate_hz``; see :mod:`gear_vib_sim.params`)."""
+        ``sample_rate_hz``; see :mod:`gear_vib_sim.physics.params`)."""
         kw: dict[str, object] = {}
         if 'pinion_teeth' in params:
             kw['teeth'] = int(params['pinion_teeth'])

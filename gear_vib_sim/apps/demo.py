@@ -179,7 +179,7 @@ class Demo:
                  f'{fr.get("speed_rpm", math.nan):6.0f} {vals} {sb:8.2f}  '
                  f'{self.level_text()}')
 
-    # -- callbacks (plain values from monitor_node.MonitorView) --------------------------
+    # -- callbacks (plain values from gear_vib_sim.ros.view.MonitorView) --------------------------
     def on_fault(self, fields: dict[str, float]) -> None:
         self.fault = fields
 
@@ -221,7 +221,7 @@ class Demo:
     # -- run ----------------------------------------------------------------------------
     def children_argv(self) -> tuple[list[str], list[str]]:
         a = self.args
-        sim = [sys.executable, '-m', 'gear_vib_sim.simulator_node', '--ros-args',
+        sim = [sys.executable, '-m', 'gear_vib_sim.ros.simulator_node', '--ros-args',
                '-r', f'__ns:={self.ns}',
                '-p', f'real_time_factor:={float(a.real_time_factor)}',
                '-p', f'noise_accel_mps2:={float(a.noise)}', '-p', 'noise_seed:=1',
@@ -232,12 +232,12 @@ class Demo:
                '-p', f'crack_growth_step_s:={2.0 * float(a.real_time_factor)}',
                '-p', 'fault_state_period_s:=0.5',
                '-p', "channels:=['pinion_y_accel']"]
-        mon = [sys.executable, '-m', 'gear_vib_sim.monitor_node', '--ros-args',
+        mon = [sys.executable, '-m', 'gear_vib_sim.ros.monitor_node', '--ros-args',
                '-r', f'__ns:={self.ns}', '-p', 'channel:=pinion_y_accel']
         return sim, mon
 
     def run(self) -> int:
-        from .monitor_node import MonitorView   # the ROS side lives with the nodes
+        from ..ros.view import MonitorView   # the ROS side lives in the ROS layer
 
         a = self.args
         env = dict(os.environ)
@@ -384,7 +384,7 @@ class Demo:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Entry point of ``gear-vib demo`` (arguments: see :mod:`gear_vib_sim.cli`)."""
+    """Entry point of ``gear-vib demo`` (arguments: see :mod:`gear_vib_sim.apps.cli`)."""
     for name, low in (('duration', 5.0), ('real_time_factor', 0.1), ('interval', 0.1)):
         if getattr(args, name) < low:
             print(f'gear-vib demo: --{name.replace("_", "-")} must be at least {low:g}',

@@ -16,13 +16,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
 import yaml
 
 __all__ = [
     'ParamSpec', 'ParameterError', 'SPECS', 'SIMULATOR_SPECS', 'ALL_SPECS', 'DEFAULT_CHANNELS',
-    'MONITOR_SPECS', 'MONITOR_ALARM_GROUPS',
     'defaults', 'resolve', 'parse_override',
     'parse_overrides', 'load_params_file', 'check_value',
 ]
@@ -184,7 +183,7 @@ _SIMULATOR = [
        0.001, 1.0, group='simulator'),
     _s('channels', list(DEFAULT_CHANNELS), '-',
        'Channels published on vibration besides time_s and pinion_angle (always there); '
-       'names as in gear_vib_sim.dynamics.CHANNELS.', group='simulator'),
+       'names as in gear_vib_sim.physics.CHANNELS.', group='simulator'),
     _s('reliable', False, '-', 'Publish vibration with reliable QoS instead of sensor-data '
        '(best effort) QoS.', runtime=False, group='simulator',
        why_fixed="a publisher's QoS is fixed when it is created"),
@@ -213,89 +212,9 @@ _SIMULATOR = [
 
 SIMULATOR_SPECS: dict[str, ParamSpec] = {s.name: s for s in _SIMULATOR}
 
-# -- the monitor node (gear_vib_sim.monitor_node; checks in gear_vib_sim.monitor) ---------
-# The monitor also declares pinion_teeth and gear_teeth from SPECS.  String and integer-list
-# values (channel, watched_gear, harmonics, alarms.*.mode) are checked by
-# gear_vib_sim.monitor.check_param, not by check_value.
-_MONITOR = [
-    _s('channel', 'pinion_y_accel', '-', 'Vibration channel to watch, as labelled on the '
-       'vibration topic (with or without its unit suffix, e.g. pinion_y_accel or '
-       'pinion_y_accel_mps2).', group='monitor'),
-    _s('watched_gear', 'pinion', '-', 'Wheel whose shaft the windows and the time-synchronous '
-       "average follow: 'pinion' (shaft channel pinion_angle_rad, pinion_teeth) or 'gear' "
-       '(gear_angle_rad, gear_teeth).', group='monitor'),
-    _s('window_revs', 10, '1', 'Length of the rolling windows in revolutions of the watched '
-       'shaft: raw-signal statistics and the time-synchronous average (TSA).', 1, 1000,
-       group='monitor'),
-    _s('update_revs', 5, '1', 'Revolutions between two indicator updates (the hop of the '
-       'rolling windows); at most window_revs.', 1, 1000, group='monitor'),
-    _s('points_per_rev', 2048, '1', 'Points per revolution of the TSA (at least twice the '
-       'highest shaft order of interest).', 64, 65536, group='monitor'),
-    _s('harmonics', [1, 2, 3, 4], '-', 'Mesh harmonics h whose sidebands h Z +/- k are '
-       'measured (integers >= 1, highest below points_per_rev / 2 / Z); the Sideband Energy '
-       'Ratio uses the first.', group='monitor'),
-    _s('n_sidebands', 6, '1', 'Sidebands k = 1..n on each side of every mesh harmonic '
-       '(shaft orders of the watched shaft; SER uses min(n, 6)).', 1, 50, group='monitor'),
-    _s('n_shaft_orders', 2, '1', 'Shaft orders 1..n counted as regular signal (removed from '
-       'the residual together with the mesh harmonics).', 0, 50, group='monitor'),
-    _s('baseline_revs', 100, '1', 'Revolutions of indicator updates, from the first full '
-       'window on, that form the healthy baseline (median and MAD of each indicator); '
-       'learned again on the ~/reset_baseline service.', 1, 1000000, group='monitor'),
-    _s('stale_after_s', 2.0, 's', 'Every check goes STALE when no usable vibration message '
-       'arrived for this long (wall clock).', 0.1, 3600.0, group='monitor'),
-    _s('diagnostics_period_s', 1.0, 's', 'Period of /diagnostics (also published at once on '
-       'every level change).', 0.05, 60.0, group='monitor'),
-    _s('bad_input_hold_s', 5.0, 's', 'The input status stays WARN this long (wall clock) '
-       'after a bad message.', 0.0, 3600.0, group='monitor'),
-    _s('min_speed_rpm', 30.0, 'rpm', 'No indicators below this speed of the watched shaft '
-       '(shaft stopped or crawling); the windows restart when it is exceeded again.',
-       0.0, 1.0e5, group='monitor'),
-    _s('hardware_id', '', '-', 'hardware_id of the diagnostic statuses (empty: '
-       '<namespace>/gear_pair).', group='monitor'),
-]
-
-MONITOR_ALARM_GROUPS: dict[str, tuple[str, str, float, float, str]] = {
-    # group: (unit: 'signal' = the channel's unit or '1', default mode, warn, error, what)
-    'rms': ('signal', 'factor', 1.25, 1.6, 'RMS of the raw signal over the window'),
-    'kurtosis': ('1', 'factor', 1.5, 2.0, 'kurtosis of the raw signal over the window'),
-    'crest_factor': ('1', 'factor', 1.15, 1.3, 'crest factor of the raw signal over the window'),
-    'residual_rms': ('signal', 'factor', 1.5, 2.0, 'RMS of the TSA residual'),
-    'residual_kurtosis': ('1', 'factor', 1.5, 2.0, 'kurtosis of the TSA residual'),
-    'residual_crest_factor': ('1', 'factor', 1.5, 2.0, 'crest factor of the TSA residual'),
-    'fm0': ('1', 'factor', 1.15, 1.3, 'FM0 of the TSA'),
-    'fm4': ('1', 'factor', 1.5, 2.0, 'FM4 (kurtosis of the TSA difference signal)'),
-    'na4': ('1', 'factor', 2.0, 4.0, 'NA4 of the TSA residual (run history)'),
-    'ser': ('1', 'factor', 1.5, 2.0, 'Sideband Energy Ratio of the first harmonic'),
-    'sidebands': ('signal', 'factor', 2.0, 4.0, 'sum of the 2 n sideband amplitudes of each '
-                  'mesh harmonic (one check per harmonic, sideband_h<h>)'),
-}
-"""Alarm groups of the monitor and their default thresholds (relative to the baseline)."""
-
-for _group, (_unit, _mode, _warn, _error, _what) in MONITOR_ALARM_GROUPS.items():
-    _key = f'alarms.{_group}.'
-    _unit_text = "the channel's unit" if _unit == 'signal' else 'dimensionless'
-    _MONITOR += [
-        _s(_key + 'mode', _mode, '-', f"Alarm on the {_what}: 'disabled', 'absolute' (warn and "
-           f"error are values of the indicator, {_unit_text}), 'factor' (multiples of the "
-           "baseline median) or 'sigma' (robust standard deviations above the baseline "
-           "median); a bare off (YAML's false) also disables.", group='alarms'),
-        _s(_key + 'warn', _warn, '-', f'WARN limit of the {_what} (meaning set by mode); '
-           'raised when the value is >= the limit for hold_s.', 0.0, 1.0e12, group='alarms'),
-        _s(_key + 'error', _error, '-', f'ERROR limit of the {_what} (meaning set by mode), '
-           '>= warn.', 0.0, 1.0e12, group='alarms'),
-        _s(_key + 'deadband_fraction', 0.05, '1', f'Hysteresis of the {_what}: a level clears '
-           'when the value falls below limit * (1 - deadband_fraction).', 0.0, 0.99,
-           group='alarms'),
-        _s(_key + 'hold_s', 3.0, 's', f'Hold time of the {_what}: a level is raised only after '
-           'its limit was met at every update for this long (time of the vibration samples; '
-           'practice: 3-15 s).', 0.0, 3600.0, group='alarms'),
-    ]
-
-MONITOR_SPECS: dict[str, ParamSpec] = {s.name: s for s in _MONITOR}
-"""The monitor node's own parameters (besides pinion_teeth and gear_teeth)."""
-
-ALL_SPECS: dict[str, ParamSpec] = {**SPECS, **SIMULATOR_SPECS, **MONITOR_SPECS}
-"""Every public parameter: the model's and the nodes' own."""
+ALL_SPECS: dict[str, ParamSpec] = {**SPECS, **SIMULATOR_SPECS}
+"""The model's parameters and the simulator's own (the monitor's are in
+:mod:`gear_vib_sim.signal_processing.monitor_config`)."""
 
 
 def defaults(names: Iterable[str] | None = None) -> dict[str, Any]:
@@ -304,15 +223,17 @@ def defaults(names: Iterable[str] | None = None) -> dict[str, Any]:
     return {k: ALL_SPECS[k].default for k in keys}
 
 
-def check_value(name: str, value: Any) -> Any:
+def check_value(name: str, value: Any, specs: Mapping[str, ParamSpec] | None = None) -> Any:
     """Check one value against its spec and return it in the spec's type.
 
-    Integers are accepted for float parameters (``5`` for ``5.0``), as ROS does not, but a
-    user typing ``-p load_torque_nm:=5`` expects it.  Raises :class:`ParameterError`.
+    ``specs``: the table the name belongs to (default :data:`ALL_SPECS`).  Integers are
+    accepted for float parameters (``5`` for ``5.0``), as ROS does not, but a user typing
+    ``-p load_torque_nm:=5`` expects it.  Raises :class:`ParameterError`.
     """
-    if name not in ALL_SPECS:
+    table = ALL_SPECS if specs is None else specs
+    if name not in table:
         raise ParameterError(name, 'no such parameter')
-    spec = ALL_SPECS[name]
+    spec = table[name]
     kind = spec.kind
     if kind is str:
         if not isinstance(value, str):
@@ -350,7 +271,7 @@ def resolve(overrides: Mapping[str, Any] | None = None,
 
     Only range and type are checked here; consistency between parameters (a crack deeper
     than the tooth, a bore larger than the root circle) is checked where the model is built
-    (:func:`gear_vib_sim.geometry.GearPair.from_params` and the stiffness model).
+    (:func:`gear_vib_sim.physics.geometry.GearPair.from_params` and the stiffness model).
     """
     values = defaults()
     for layer in (base or {}), (overrides or {}):
@@ -359,7 +280,7 @@ def resolve(overrides: Mapping[str, Any] | None = None,
     return values
 
 
-def parse_override(text: str) -> tuple[str, Any]:
+def parse_override(text: str, specs: Mapping[str, ParamSpec] | None = None) -> tuple[str, Any]:
     """Parse one ``name:=value`` as ``ros2 run ... -p`` does (the value is YAML)."""
     if ':=' not in text:
         raise ParameterError(text, "expected 'name:=value'")
@@ -369,12 +290,13 @@ def parse_override(text: str) -> tuple[str, Any]:
         value = yaml.safe_load(raw) if raw.strip() else ''
     except yaml.YAMLError as exc:
         raise ParameterError(name, f'cannot parse value {raw!r}: {exc}') from None
-    if isinstance(value, str) and name in ALL_SPECS and ALL_SPECS[name].kind in (int, float):
+    table = ALL_SPECS if specs is None else specs
+    if isinstance(value, str) and name in table and table[name].kind in (int, float):
         try:  # YAML 1.1 reads '1e-3' as a string; a user means the number
             value = float(value)
         except ValueError:
             pass
-    return name, check_value(name, value)
+    return name, check_value(name, value, table)
 
 
 def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
@@ -382,14 +304,24 @@ def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
     return dict(parse_override(t) for t in items)
 
 
-def load_params_file(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
+def load_params_file(path: str | Path, node_name: str | None = None,
+                     specs: Mapping[str, ParamSpec] | None = None,
+                     check: Callable[[str, Any], Any] | None = None) -> dict[str, Any]:
     """Read a ROS 2 parameter YAML file and return the parameters that apply to a node.
 
-    The file has the ROS 2 layout ``{node: {ros__parameters: {...}}}``; entries for
-    ``/**``, for ``node_name`` (with or without a leading slash or namespace), or for every
-    node when ``node_name`` is None are merged in file order.  Unknown names raise
-    :class:`ParameterError` so a typo does not pass silently.
+    The file has the ROS 2 layout ``{node: {ros__parameters: {...}}}``, nested maps
+    standing for dotted names as rcl reads them (``alarms: {rms: {warn: 2}}`` is
+    ``alarms.rms.warn``); entries for ``/**``, for ``node_name`` (with or without a
+    leading slash or namespace), or for every node when ``node_name`` is None are merged in
+    file order.  Unknown names raise :class:`ParameterError` so a typo does not pass
+    silently.  ``specs``: the parameters the node declares (default :data:`ALL_SPECS`);
+    others are skipped for a named node.  ``check(name, value)`` checks one value (default
+    :func:`check_value` against ``specs``).
     """
+    table = ALL_SPECS if specs is None else specs
+    if check is None:
+        def check(name: str, value: Any) -> Any:
+            return check_value(name, value, table)
     with open(path, encoding='utf-8') as stream:
         data = yaml.safe_load(stream) or {}
     if not isinstance(data, dict):
@@ -400,9 +332,18 @@ def load_params_file(path: str | Path, node_name: str | None = None) -> dict[str
             raise ParameterError(str(path), f"entry {key!r} has no 'ros__parameters'")
         short = str(key).rstrip('/').split('/')[-1]
         if node_name is None or key in ('/**', '**') or short == node_name.split('/')[-1]:
-            for name, value in (body['ros__parameters'] or {}).items():
-                if name in ALL_SPECS:
-                    merged[name] = check_value(name, value)
+            for name, value in _flatten(body['ros__parameters'] or {}):
+                if name in table:
+                    merged[name] = check(name, value)
                 elif node_name is None:
                     raise ParameterError(name, f'unknown parameter in {path}')
     return merged
+
+
+def _flatten(params: Mapping[str, Any], prefix: str = '') -> Iterable[tuple[str, Any]]:
+    """(dotted name, value) of a ``ros__parameters`` map with nested maps."""
+    for name, value in params.items():
+        if isinstance(value, dict):
+            yield from _flatten(value, f'{prefix}{name}.')
+        else:
+            yield f'{prefix}{name}', value

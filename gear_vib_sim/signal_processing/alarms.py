@@ -29,7 +29,7 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 
-from .params import ParameterError
+from ..physics.params import ParameterError
 
 __all__ = [
     'Level', 'SpecError', 'ThresholdSpec', 'BaselineLearner', 'Transition', 'IndicatorAlarm',

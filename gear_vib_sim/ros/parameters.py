@@ -1,12 +1,13 @@
-"""ROS 2 parameters from the parameter contract (:mod:`gear_vib_sim.params`).
+"""ROS 2 parameters from the parameter contract (:mod:`gear_vib_sim.physics.params`).
 
 Builds each ``ParameterDescriptor`` (description with unit, inclusive range, read_only) from
-a :class:`~gear_vib_sim.params.ParamSpec`, declares them on a node, and turns the
+a :class:`~gear_vib_sim.physics.params.ParamSpec`, declares them on a node, and turns the
 ``Parameter`` lists of the set-parameters callbacks into plain dicts.  Shared by the
 simulator and monitor nodes.
 """
 from __future__ import annotations
 
+import math
 from typing import Any, Callable, Iterable, Mapping
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
@@ -14,10 +15,10 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from .params import ALL_SPECS, ParamSpec, ParameterError, check_value
+from ..physics.params import check_value, ParameterError, ParamSpec
 
-__all__ = ['descriptor', 'declare_specs', 'changes_of', 'result', 'check_changes',
-           'coerce_integers']
+__all__ = ['descriptor', 'declare_specs', 'plain', 'changes_of', 'result', 'check_changes',
+           'coerce_types', 'validated']
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -53,19 +54,20 @@ def declare_specs(node: Node, specs: Iterable[ParamSpec],
     for spec in specs:
         default = (defaults or {}).get(spec.name, spec.default)
         param = node.declare_parameter(spec.name, default, descriptor(spec))
-        values[spec.name] = check_value(spec.name, param.value)
+        values[spec.name] = check_value(spec.name, param.value, {spec.name: spec})
     return values
+
+
+def plain(value: Any) -> Any:
+    """A parameter value as plain Python (arrays and tuples as lists)."""
+    if isinstance(value, tuple) or (hasattr(value, 'tolist') and not isinstance(value, str)):
+        return list(value)
+    return value
 
 
 def changes_of(parameters: Iterable[Parameter]) -> dict[str, Any]:
     """{name: python value} of a set-parameters request."""
-    out: dict[str, Any] = {}
-    for p in parameters:
-        value = p.value
-        if isinstance(value, tuple) or (hasattr(value, 'tolist') and not isinstance(value, str)):
-            value = list(value)
-        out[p.name] = value
-    return out
+    return {p.name: plain(p.value) for p in parameters}
 
 
 def check_changes(changes: Mapping[str, Any]) -> dict[str, Any]:
@@ -90,14 +92,23 @@ def validated(check: Callable[[], Any]) -> SetParametersResult:
     return result()
 
 
-def coerce_integers(parameters: list[Parameter]) -> list[Parameter]:
-    """Pre-set callback: an INTEGER value for a floating-point parameter becomes a DOUBLE
-    (``ros2 param set NODE load_torque_nm 5`` sends an integer), so the stored type stays
-    the declared one."""
-    out = []
-    for p in parameters:
-        spec = ALL_SPECS.get(p.name)
-        if spec is not None and spec.kind is float and p.type_ == Parameter.Type.INTEGER:
-            p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
-        out.append(p)
-    return out
+def coerce_types(specs: Mapping[str, ParamSpec]) -> Callable[[list[Parameter]], list[Parameter]]:
+    """A pre-set callback that keeps every parameter of ``specs`` in its declared type.
+
+    An INTEGER value for a floating-point parameter becomes a DOUBLE (``ros2 param set
+    NODE load_torque_nm 5`` sends an integer); a DOUBLE with a whole value for an integer
+    parameter becomes an INTEGER (``5.0`` for ``5``).  Anything else is left as it is, and
+    the on-set callback rejects it with the parameter's name (``5.5`` for an integer).
+    """
+    def coerce(parameters: list[Parameter]) -> list[Parameter]:
+        out = []
+        for p in parameters:
+            spec = specs.get(p.name)
+            if spec is not None and p.type_ == Parameter.Type.INTEGER and spec.kind is float:
+                p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+            elif (spec is not None and p.type_ == Parameter.Type.DOUBLE and spec.kind is int
+                  and math.isfinite(p.value) and float(p.value).is_integer()):
+                p = Parameter(p.name, Parameter.Type.INTEGER, int(p.value))
+            out.append(p)
+        return out
+    return coerce

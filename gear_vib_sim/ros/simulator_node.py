@@ -3,10 +3,10 @@
     ros2 run gear_vib_sim simulator --ros-args --params-file config/gear_pair.yaml
     gear-vib simulator --ros-args -p crack_depth_m:=1e-3 -p crack_length_m:=0.012
 
-Runs :class:`gear_vib_sim.dynamics.Simulator` against the wall clock and publishes
+Runs :class:`gear_vib_sim.physics.Simulator` against the wall clock and publishes
 
 * ``vibration`` (std_msgs/Float64MultiArray): one block of ``publish_period_s`` per
-  message, samples in rows, channels in columns (contract: :mod:`gear_vib_sim.channel_layout`);
+  message, samples in rows, channels in columns (contract: :mod:`gear_vib_sim.signal_processing.stream`);
   sensor-data QoS, or reliable with ``reliable:=true``;
 * ``fault_state`` (std_msgs/Float64MultiArray, one row, same layout): the ground truth
   (crack size, cracked tooth, speed, load) every ``fault_state_period_s`` and on every
@@ -23,40 +23,36 @@ this file only moves parameters in and messages out.
 """
 from __future__ import annotations
 
+import collections
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
+import multiprocessing
 import os
+import signal
+import sys
+import threading
+import time
+from typing import Any
 
-# One BLAS thread: idle OpenBLAS threads busy-wait, and this node's matrices are small.
-# Set before numpy is imported; the build worker inherits it.
-os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+import numpy as np
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
+from rclpy.qos import qos_profile_sensor_data, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray
 
-import array  # noqa: E402
-import collections  # noqa: E402
-import multiprocessing  # noqa: E402
-import signal  # noqa: E402
-import sys  # noqa: E402
-import threading  # noqa: E402
-import time  # noqa: E402
-from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor  # noqa: E402
-from typing import Any  # noqa: E402
+from .messages import array_message
+from .node_main import run_node
+from .parameters import (changes_of, check_changes, coerce_types, declare_specs, result,
+                         validated)
+from ..physics.crack_growth import CrackGrowth
+from ..physics.equations import CHANNEL_UNITS, CHANNELS
+from ..physics.params import ALL_SPECS, ParameterError, SIMULATOR_SPECS, SPECS
+from ..physics.simulator import Simulator
+from ..physics.validation import check_channels, check_consistency
+from ..signal_processing import stream as layout
+from ..signal_processing.realtime import Lateness, Pacer
 
-import numpy as np  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile  # noqa: E402
-from rclpy.qos import qos_profile_sensor_data, ReliabilityPolicy  # noqa: E402
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
-
-from . import channel_layout as layout  # noqa: E402
-from .crack_growth import CrackGrowth  # noqa: E402
-from .dynamics import CHANNEL_UNITS, CHANNELS, Simulator  # noqa: E402
-from .params import SIMULATOR_SPECS, SPECS, ParameterError  # noqa: E402
-from .node_main import run_node  # noqa: E402
-from .realtime import Lateness, Pacer  # noqa: E402
-from .ros_params import (changes_of, check_changes, coerce_integers,  # noqa: E402
-                         declare_specs, result, validated)
-from .validation import check_channels, check_consistency  # noqa: E402
-
-__all__ = ['SimulatorNode', 'main', 'FAULT_STATE_FIELDS', 'array_message']
+__all__ = ['SimulatorNode', 'main', 'FAULT_STATE_FIELDS']
 
 FAULT_STATE_FIELDS = ('time_s', 'crack_length_m', 'crack_depth_m', 'crack_depth_end_m',
                       'crack_angle_deg', 'cracked_tooth', 'crack_through_width',
@@ -65,18 +61,6 @@ FAULT_STATE_FIELDS = ('time_s', 'crack_length_m', 'crack_depth_m', 'crack_depth_
 ALWAYS = ('time_s', layout.SHAFT)
 MAX_MESSAGES_PER_TICK = 25        # computed per producer wake-up (then a switch check)
 MAX_AHEAD_MESSAGES = 50           # computed ahead at most, whatever produce_ahead_s says
-
-
-def array_message(labels: list[str], rows) -> Float64MultiArray:
-    """A Float64MultiArray in the vibration layout (rows x channels, row-major)."""
-    n, c = rows.shape
-    msg = Float64MultiArray()
-    msg.layout.dim = [
-        MultiArrayDimension(label=layout.SAMPLES_LABEL, size=n, stride=n * c),
-        MultiArrayDimension(label=','.join(labels), size=c, stride=c)]
-    msg.layout.data_offset = 0
-    msg.data = array.array('d', rows.tobytes())
-    return msg
 
 
 class SimulatorNode(Node):
@@ -118,7 +102,9 @@ class SimulatorNode(Node):
         self._in_flight: dict[str, Any] = {}
         self._realign_of = None
 
-        self._ros_t0 = self.get_clock().now().nanoseconds * 1e-9
+        # the stream's time origin: sample n is at t0 + n / fs exactly (the stamp on
+        # every message, signal_processing.stream.Stamp)
+        self._t0_ns = self.get_clock().now().nanoseconds
         # messages are computed ahead by the producer thread into _ready (n_end, message,
         # fault values if the model changed at its first sample) and published when due
         self._ready_q: collections.deque = collections.deque()
@@ -128,7 +114,7 @@ class SimulatorNode(Node):
         self._fault_values = dict(self._model_values)    # in effect at the published end
         self.messages_published = 0
         self.lateness = Lateness()         # publish time minus due time, per message
-        self.add_pre_set_parameters_callback(coerce_integers)
+        self.add_pre_set_parameters_callback(coerce_types(ALL_SPECS))
         self.add_on_set_parameters_callback(self._on_set)
         self.add_post_set_parameters_callback(self._post_set)
         self._timer = self.create_timer(self._tick_period(), self._tick)
@@ -149,6 +135,10 @@ class SimulatorNode(Node):
             f'on {self._pub.topic_name}')
 
     # -- timing -------------------------------------------------------------------------
+    def _stamp(self, first_index: int) -> layout.Stamp:
+        """The exact time stamp of a block starting at sample ``first_index``."""
+        return layout.Stamp(self._t0_ns, int(first_index), self._sim.sample_rate)
+
     def _samples_per_message(self) -> int:
         return max(1, round(self._values['publish_period_s'] * self._sim.sample_rate))
 
@@ -223,11 +213,12 @@ class SimulatorNode(Node):
         while self._produced + spm <= target and made < MAX_MESSAGES_PER_TICK:
             block = self._sim.step(spm)
             names = list(ALWAYS) + self._channels
-            labels, rows = layout.encode(block, CHANNEL_UNITS, names)
-            rows[:, 0] += self._ros_t0
+            stamp = self._stamp(self._produced)
+            labels, rows = layout.encode(block, CHANNEL_UNITS, names, stamp)
             fault, self._fault_next = self._fault_next, None
             self._produced += spm
-            self._ready_q.append((self._produced, array_message(labels, rows), fault))
+            self._ready_q.append((self._produced, array_message(labels, rows, stamp.label()),
+                                  fault))
             made += 1
             self._switch_if_prepared()
         return made >= MAX_MESSAGES_PER_TICK
@@ -345,12 +336,13 @@ class SimulatorNode(Node):
         v = self._fault_values
         n = self._published if at_sample is None else at_sample
         row = {
-            'time_s': self._ros_t0 + n / self._sim.sample_rate,
+            'time_s': self._stamp(n).time_ns() * 1e-9,
             'crack_through_width': float(v['crack_length_m'] >= v['face_width_m']),
             **{k: float(v[k]) for k in FAULT_STATE_FIELDS if k in v},
         }
         rows = np.array([[row[f] for f in FAULT_STATE_FIELDS]])
-        self._fault_pub.publish(array_message(list(FAULT_STATE_FIELDS), rows))
+        self._fault_pub.publish(array_message(list(FAULT_STATE_FIELDS), rows,
+                                              self._stamp(n).label()))
 
     def destroy_node(self) -> None:
         if hasattr(self, '_stop'):
@@ -376,7 +368,7 @@ def _worker_init() -> None:
 
 
 def _worker_ready() -> bool:
-    import gear_vib_sim.dynamics  # noqa: F401 - warm the worker's imports
+    import gear_vib_sim.physics.simulator  # noqa: F401 - warm the imports of the worker
     return True
 
 

@@ -1,0 +1,72 @@
+"""The common ``main()`` of the nodes: init, spin, and a clean exit.
+
+Exit code 0 on Ctrl-C (SIGINT), SIGTERM or an external shutdown, 2 with a one-line reason
+on an invalid start-up parameter (ours or rclpy's), no traceback in either case.
+
+rclpy's own signal handlers are not installed: they shut the context down as soon as the
+signal arrives, so everything the node logs while it stops (the simulator's timing line,
+the monitor's last transitions) would fail to reach ``/rosout``.  Here SIGINT and SIGTERM
+raise ``KeyboardInterrupt`` in the spinning thread instead; the node is destroyed while
+its context is still up, then the context is shut down.  A second signal during that
+short shutdown is ignored.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+from typing import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from ..physics.params import ParameterError
+
+__all__ = ['run_node']
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    # stop listening: one signal is enough to stop, a second one must not cut the shutdown
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def run_node(label: str, make_node: Callable[[], Node], args: list[str] | None = None,
+             spin: Callable[[SingleThreadedExecutor, Node], None] | None = None) -> int:
+    """Create the node with ``make_node`` and spin it (``spin(executor, node)`` if given)."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {s: signal.signal(s, _interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    code = 0
+    try:
+        node = make_node()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        if spin is None:
+            executor.spin()
+        else:
+            spin(executor, node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ParameterError as err:
+        print(f'{label}: invalid parameter {err.name}: {err.reason}', file=sys.stderr)
+        code = 2
+    except Exception as err:  # noqa: BLE001 - an invalid start-up parameter from rclpy
+        if type(err).__name__.startswith(('InvalidParameter', 'ParameterImmutable')):
+            print(f'{label}: {err}', file=sys.stderr)
+            code = 2
+        else:
+            raise
+    finally:
+        for s in previous:
+            signal.signal(s, signal.SIG_IGN)
+        try:
+            if node is not None:
+                node.destroy_node()
+        finally:
+            rclpy.try_shutdown()
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+    return code

@@ -1,0 +1,50 @@
+"""Process-level tuning of a node: BLAS threads and the heap.
+
+Both are called by the nodes' ``main()`` before they spin.  They change how the process
+uses the machine, never what it computes.
+"""
+from __future__ import annotations
+
+import ctypes
+import re
+
+__all__ = ['pin_blas_threads', 'keep_freed_memory']
+
+
+def pin_blas_threads() -> None:
+    """One OpenBLAS thread even if numpy was imported before this module (``gear-vib``)."""
+    try:
+        with open('/proc/self/maps', encoding='utf-8') as f:
+            paths = sorted(set(re.findall(r'(/\S*openblas\S*\.so\S*)', f.read())))
+    except OSError:
+        return
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for sym in ('openblas_set_num_threads', 'scipy_openblas_set_num_threads64_',
+                    'scipy_openblas_set_num_threads'):
+            fn = getattr(lib, sym, None)
+            if fn is not None:
+                fn(1)
+                break
+
+
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3     # glibc's mallopt parameters (malloc.h)
+
+
+def keep_freed_memory(trim_bytes: int = 64 << 20, mmap_bytes: int = 16 << 20) -> bool:
+    """Let glibc keep freed heap memory for reuse (``mallopt``; False where there is no
+    glibc).  The indicator updates allocate and free a few MB of numpy temporaries ten
+    times a second; by default glibc returns the top of the heap to the system each time
+    and the next update faults the pages in again (several hundred page faults a second
+    in the node, measured).  The heap now keeps up to ``trim_bytes`` free, and blocks
+    below ``mmap_bytes`` come from the heap, not from their own mapping."""
+    try:
+        libc = ctypes.CDLL('libc.so.6')
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    return bool(mallopt(_M_TRIM_THRESHOLD, int(trim_bytes))
+                and mallopt(_M_MMAP_THRESHOLD, int(mmap_bytes)))

@@ -1,0 +1,41 @@
+"""How the nodes end: Ctrl-C (SIGINT) and SIGTERM, each node in its own process."""
+import signal
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+import pytest
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from rosutil import NodeProcess, Probe, ROSOUT_FAILURE
+
+pytestmark = pytest.mark.timeout(120)
+RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+@pytest.mark.parametrize('module', ['simulator_node', 'monitor_node'])
+def test_a_signal_ends_the_node_cleanly_and_its_last_logs_reach_rosout(module, sig):
+    """Exit code 0 within 2 s, no traceback, and the lines logged while stopping (the
+    simulator's timing record) are published, not refused by a shut-down context."""
+    ns = f'/t_end_{module[:3]}_{sig.name.lower()}'
+    node = NodeProcess(module, '-r', f'__ns:={ns}')
+    probe = Probe('end_probe')
+    try:
+        if module == 'simulator_node':
+            got = probe.listen(f'{ns}/vibration')
+        else:
+            got = []
+            probe.node.create_subscription(DiagnosticArray, '/diagnostics', got.append,
+                                           RELIABLE)
+        assert probe.spin_until(lambda: len(got) >= 3, 30), 'the node did not come up'
+    finally:
+        probe.close()
+    t0 = time.monotonic()
+    node.proc.send_signal(sig)
+    code, _, err = node.stop(sig, timeout=10.0)
+    took = time.monotonic() - t0
+    assert code == 0 and 'Traceback' not in err, err[-2000:]
+    assert ROSOUT_FAILURE not in err
+    assert took < 2.0, f'{took:.2f} s to stop'
+    if module == 'simulator_node':
+        assert 'timing: ' in err, err[-2000:]
