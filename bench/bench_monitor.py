@@ -225,8 +225,11 @@ def main() -> int:
                      f'vibration:={NS}/vibration']
         for p in holds + args.params:
             base_args += ['-p', p]
-        base = subprocess.Popen([sys.executable, '-m', 'gear_vib_sim.ros.monitor_node',
-                                 *base_args], cwd=tree,
+        # the node's module in that tree (older trees have no subpackages)
+        module = ('gear_vib_sim.ros.monitor_node'
+                  if (tree / 'gear_vib_sim' / 'ros' / 'monitor_node.py').is_file()
+                  else 'gear_vib_sim.monitor_node')
+        base = subprocess.Popen([sys.executable, '-m', module, *base_args], cwd=tree,
                                 env={**os.environ, 'PYTHONPATH': str(tree)},
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     rclpy.init()

@@ -257,3 +257,59 @@ def test_integer_for_a_float_parameter_is_accepted_as_float(sim, probe):
     value = probe.get_parameters(name, 'load_torque_nm')[0]
     assert value == 55.0 and isinstance(value, float)
     probe.set_parameters(name, load_torque_nm=60.0)
+
+
+def test_integer_parameters_stay_integers(sim, probe):
+    """A whole DOUBLE for an integer parameter is taken as that integer (the stored type
+    stays INTEGER); a fractional one is refused with the parameter's name."""
+    name = '/t_default/simulator'
+    res = probe.set_parameters(name, required_mesh_harmonics=5.0)
+    assert res[0].successful, res[0].reason
+    value = probe.get_parameters(name, 'required_mesh_harmonics')[0]
+    assert value == 5 and type(value) is int
+    res = probe.set_parameters(name, required_mesh_harmonics=4.5)
+    assert not res[0].successful and res[0].reason.startswith('required_mesh_harmonics:')
+    assert 'integer' in res[0].reason
+    value = probe.get_parameters(name, 'required_mesh_harmonics')[0]
+    assert value == 5 and type(value) is int
+    assert probe.set_parameters(name, required_mesh_harmonics=4)[0].successful
+
+
+def test_every_sample_time_is_exact_over_an_hour_of_stream(probe):
+    """One hour of simulated stream as fast as the node goes (real_time_factor 1e4, 1 s
+    messages, reliable QoS): 184 320 000 samples, none lost, each at t0 + k / fs to the
+    nanosecond.  The reference is integer arithmetic written out here for 51.2 kHz
+    (k 1e9 / 51200 = k 78125 / 4 ns, rounded half up), not the package's Stamp."""
+    from std_msgs.msg import Float64MultiArray
+    from rclpy.qos import HistoryPolicy
+    from gear_vib_sim.signal_processing.stream import fields_of
+    from gear_vib_sim.signal_processing.stream import decode as decode_block
+    total = 3600 * 51200
+    seen = {'samples': 0, 'messages': 0, 't0': None, 'bad': []}
+
+    def check(msg):
+        block = decode_block(*fields_of(msg))
+        st = block.stamp
+        if seen['t0'] is None:
+            seen['t0'] = st.t0_ns
+        k = st.first_index + np.arange(block.n, dtype=np.int64)
+        want = seen['t0'] + (2 * k * 78125 + 4) // 8
+        if st.first_index != seen['samples'] or st.t0_ns != seen['t0']:
+            seen['bad'].append(('continuity', st.first_index, seen['samples']))
+        elif not np.array_equal(to_arrays(msg)[0], want):
+            seen['bad'].append(('times', st.first_index))
+        elif not np.array_equal(block.column('time_s'), want * 1e-9):
+            seen['bad'].append(('time_s column', st.first_index))
+        seen['samples'] += block.n
+        seen['messages'] += 1
+
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                     history=HistoryPolicy.KEEP_LAST)
+    probe.node.create_subscription(Float64MultiArray, '/t_hour/vibration', check, qos)
+    args = ['-r', '__ns:=/t_hour', '-p', 'real_time_factor:=10000.0', '-p',
+            'publish_period_s:=1.0', '-p', 'reliable:=true', '-p',
+            "channels:=['mesh_stiffness']"]
+    with NodeProcess('simulator_node', *args):
+        assert probe.spin_until(lambda: seen['samples'] >= total or seen['bad'], 240), seen
+    assert not seen['bad'], seen['bad'][:5]
+    assert seen['samples'] >= total and seen['messages'] >= 3600

@@ -80,7 +80,7 @@ class SimulatorNode(Node):
                                    run['crack_depth_growth_rate_mps'])
         self._next_growth = run['crack_growth_step_s']
 
-        qos = (QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+        qos = (QoSProfile(depth=MAX_AHEAD_MESSAGES, reliability=ReliabilityPolicy.RELIABLE,
                           history=HistoryPolicy.KEEP_LAST)
                if run['reliable'] else qos_profile_sensor_data)
         self._pub = self.create_publisher(Float64MultiArray, 'vibration', qos)
