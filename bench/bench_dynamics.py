@@ -1,4 +1,19 @@
-"""Speed of the dynamics simulator against solve_ivp on the same model; prints ratios.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Speed of the dynamics simulator against solve_ivp on the same model; prints ratios.
 
     python bench/bench_dynamics.py [--quick]
 
@@ -15,13 +30,13 @@ import os
 import sys
 import time
 
-import numpy as np
-
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..'))
 
-from gear_vib_sim.physics.reference import solve_reference# noqa: E402
-from gear_vib_sim.physics.simulator import Simulator# noqa: E402
+# E402: these imports need the sys.path entry above.
 from gear_vib_sim.physics.params import DEFAULT_CHANNELS  # noqa: E402
+from gear_vib_sim.physics.reference import solve_reference  # noqa: E402
+from gear_vib_sim.physics.simulator import Simulator  # noqa: E402
+import numpy as np  # noqa: E402
 
 FS = 51200.0
 SETS = {'1 channel (pinion_y_accel)': ['pinion_y_accel'],
@@ -51,7 +66,7 @@ def baseline(values: dict, revs: float, method='RK45', rtol=1e-6) -> float:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--quick', action='store_true', help='shorter measurements')
     args = parser.parse_args()
     dur = 0.3 if args.quick else 1.0

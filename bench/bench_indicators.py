@@ -1,11 +1,26 @@
-"""Benchmark: CPU time of the full indicator set per second of 51.2 kHz vibration.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
-Runs :class:`gear_vib_sim.signal_processing.indicators.IndicatorPipeline` (defaults: blocks of 1024 samples,
-rolling windows of 10 revolutions of the pinion at 2000 rpm = 33.3 Hz, TSA of 2048 points
-per revolution, 4 mesh harmonics with 6 sidebands a side) on a synthetic gear signal with
-a slowly varying speed, after one second of warm-up so that every window is full, and
-prints the CPU time (``time.process_time``: all threads of this process) for one second of
-signal and its ratio to real time, then the same for each part alone.
+"""
+Benchmark: CPU time of the full indicator set per second of 51.2 kHz vibration.
+
+Runs :class:`gear_vib_sim.signal_processing.indicators.IndicatorPipeline` (defaults: blocks
+of 1024 samples, rolling windows of 10 revolutions of the pinion at 2000 rpm = 33.3 Hz, TSA
+of 2048 points per revolution, 4 mesh harmonics with 6 sidebands a side) on a synthetic gear
+signal with a slowly varying speed, after one second of warm-up so that every window is
+full, and prints the CPU time (``time.process_time``: all threads of this process) for one
+second of signal and its ratio to real time, then the same for each part alone.
 
 Plain script: ``python bench/bench_indicators.py``.
 """
@@ -34,7 +49,8 @@ REPEATS = 5
 
 def make_signal(cfg: ind.PipelineConfig, seconds: float, ripple_rad: float = 0.0,
                 seed: int = 0):
-    """Mesh harmonics, a once-per-revolution impulse and noise, and the pinion angle.
+    """
+    Mesh harmonics, a once-per-revolution impulse and noise, and the pinion angle.
 
     ``ripple_rad``: amplitude of a 2 Hz angle ripple (0.02 rad = 0.12 % speed ripple).
     """

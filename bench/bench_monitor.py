@@ -1,4 +1,19 @@
-"""Benchmark of the monitor node: CPU per second of a 51.2 kHz stream, and alarm latency.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Benchmark of the monitor node: CPU per second of a 51.2 kHz stream, and alarm latency.
 
 Starts the monitor node in its own process (``python -m gear_vib_sim.ros.monitor_node``, as a
 user runs it; BLAS pinned to one thread by the node itself) and feeds it, over real DDS,
@@ -52,18 +67,18 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(random.Random().randint(102, 200) % 1
 for _var in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS'):
     os.environ.setdefault(_var, '1')
 
+# E402: these imports need the sys.path entry and the environment set above.
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
+from gear_vib_sim.physics.equations import CHANNEL_UNITS  # noqa: E402
+from gear_vib_sim.physics.params import DEFAULT_CHANNELS  # noqa: E402
+from gear_vib_sim.physics.simulator import Simulator  # noqa: E402
+from gear_vib_sim.signal_processing import stream as layout  # noqa: E402
+from gear_vib_sim.signal_processing.monitor_config import MONITOR_ALARM_GROUPS  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
-
-from gear_vib_sim.signal_processing import stream as layout  # noqa: E402
-from gear_vib_sim.physics.equations import CHANNEL_UNITS# noqa: E402
-from gear_vib_sim.physics.simulator import Simulator# noqa: E402
-from gear_vib_sim.physics.params import DEFAULT_CHANNELS  # noqa: E402
-from gear_vib_sim.signal_processing.monitor_config import MONITOR_ALARM_GROUPS  # noqa: E402
 
 FS = 51200.0
 BLOCK = 1024
@@ -174,8 +189,12 @@ class Stream:
 
 
 def core_cost(noise: float, n_messages: int = 1500) -> float:
-    """CPU ms per message of the pure core (Monitor.on_message, no ROS) on the same
-    stream, in a hot loop after the windows filled and the baseline was learned."""
+    """
+    Return the CPU ms per message of the pure core on the same stream.
+
+    CPU ms per message of the pure core (Monitor.on_message, no ROS) on the same
+    stream, in a hot loop after the windows filled and the baseline was learned.
+    """
     from gear_vib_sim.signal_processing.monitor import Monitor
     from gear_vib_sim.signal_processing.monitor_config import MonitorConfig
     names = ['pinion_angle', *DEFAULT_CHANNELS]
@@ -196,7 +215,7 @@ def core_cost(noise: float, n_messages: int = 1500) -> float:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
     parser.add_argument('--seconds', type=float, default=30.0, help='CPU measurement (s)')
     parser.add_argument('--trials', type=int, default=8, help='latency trials')
     parser.add_argument('--noise', type=float, default=20.0, help='noise_accel_mps2')

@@ -1,4 +1,19 @@
-"""Benchmark: the simulator node against the wall clock, as a consumer sees it.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Benchmark: the simulator node against the wall clock, as a consumer sees it.
 
     python bench/bench_simulator.py [--duration 60] [-p name:=value ...]
     python bench/bench_simulator.py --duration 30 --change-every 2 --trials 2
@@ -19,26 +34,26 @@ process that only sleeps 5 ms at a time is woken 30-70 ms late a few times a min
 """
 import argparse
 import os
+from pathlib import Path
 import random
 import re
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault('ROS_DOMAIN_ID', str(random.randint(102, 200) % 101 + 1))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
-import numpy as np  # noqa: E402
-import rclpy  # noqa: E402
-from rclpy.qos import qos_profile_sensor_data  # noqa: E402
-from rcl_interfaces.srv import SetParameters  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
-
+# E402: these imports need the sys.path entry and the environment set above.
 from gear_vib_sim.signal_processing.stream import decode  # noqa: E402
+import numpy as np  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+import rclpy  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import qos_profile_sensor_data  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 
 def _stat(pid: int) -> list[str]:
@@ -46,7 +61,7 @@ def _stat(pid: int) -> list[str]:
 
 
 def cpu_seconds(pid: int) -> float:
-    """utime + stime of the node and of its live child processes (the build worker)."""
+    """Return utime + stime of the node and of its live child processes (the build worker)."""
     total = 0.0
     for entry in Path('/proc').iterdir():
         if not entry.name.isdigit():
@@ -152,9 +167,12 @@ def run(duration: float, params: list[str], change_every: float,
 
 
 def timer_thread_work() -> None:
-    """What a change costs the node's publishing thread, without ROS: CPU time of
-    Simulator.apply() and of each 20 ms message in the 1.5 s after it, at the node's
-    default channels (the build itself runs in the node's worker process)."""
+    """
+    Print what a change costs the node's publishing thread, without ROS.
+
+    CPU time of Simulator.apply() and of each 20 ms message in the 1.5 s after it, at the
+    node's default channels (the build itself runs in the node's worker process).
+    """
     from gear_vib_sim.physics.simulator import Simulator
     from gear_vib_sim.physics.params import SIMULATOR_SPECS
     sim = Simulator(None, list(SIMULATOR_SPECS['channels'].default))

@@ -1,4 +1,21 @@
-"""Benchmark: one revolution of mesh stiffness for the paper's pair with a crack along the
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Benchmark: one revolution of mesh stiffness for the paper's pair, against quad.
+
+Benchmark: one revolution of mesh stiffness for the paper's pair with a crack along the
 width, against a straightforward scipy.integrate.quad evaluation of the same equations.
 
     python bench/bench_stiffness.py
@@ -7,21 +24,20 @@ Prints the time of one full revolution at 64 points per mesh period (on one core
 threads are pinned to 1), the convergence against a high-resolution evaluation of the same
 model, and the speed ratio to the quad baseline, run side by side in this process.
 """
+import math
 import os
+import time
 
 for _var in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS'):
     os.environ.setdefault(_var, '1')
 
-import math  # noqa: E402
-import time  # noqa: E402
-
+# E402: numpy must be imported after the BLAS thread variables above are set.
+from gear_vib_sim.physics.params import resolve  # noqa: E402
+from gear_vib_sim.physics.stiffness import fillet_compliance, MeshStiffness  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.integrate import quad  # noqa: E402
 
-from gear_vib_sim.physics.params import resolve  # noqa: E402
-from gear_vib_sim.physics.stiffness import MeshStiffness, fillet_compliance  # noqa: E402
-
-CRACK = dict(crack_depth_m=1.0e-3, crack_length_m=12e-3, crack_angle_deg=60.0)
+CRACK = {'crack_depth_m': 1.0e-3, 'crack_length_m': 12e-3, 'crack_angle_deg': 60.0}
 
 
 def best_of(fn, repeat=15):
@@ -100,7 +116,7 @@ def main() -> None:
     t_quad = (time.process_time() - t) / len(s_test)
     k_ours = model.pair_stiffness(s_test, cracked=True)
     per_point = best / (2 * math.floor(model.pair.contact_angle / (model.pair.mesh_period_angle
-                                                                    / ppm)) + 2)
+                                                                   / ppm)) + 2)
     print(f'  baseline: adaptive quad, 20 width slices: {t_quad * 1e3:.1f} ms per cracked pair '
           f'point; ours {per_point * 1e6:.1f} us per point (both curves, build included): '
           f'ratio {t_quad / per_point:.0f}x')

@@ -1,4 +1,19 @@
-"""gear_vib_sim: synthetic vibration of a spur gear pair with a tooth root crack, on ROS 2.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+gear_vib_sim: synthetic vibration of a spur gear pair with a tooth root crack, on ROS 2.
 
 The physics is the model of Chen & Shao (2011): the time-varying mesh stiffness by the
 potential energy method with a root crack along the width and in depth, driving a

@@ -1,4 +1,19 @@
-"""Lazy re-exports for the subpackages' ``__init__`` (PEP 562).
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Lazy re-exports for the subpackages' ``__init__`` (PEP 562).
 
 A subpackage lists its public names and the module that defines each; a name is imported
 on first use, so ``import gear_vib_sim.ros`` costs nothing until a node is asked for, and
@@ -14,9 +29,13 @@ __all__ = ['lazy_exports']
 
 def lazy_exports(package: str, exports: Mapping[str, str],
                  namespace: dict) -> tuple[Callable[[str], object], Callable[[], list[str]]]:
-    """``__getattr__`` and ``__dir__`` for ``package`` whose ``exports`` map each public
+    """
+    Return ``__getattr__`` and ``__dir__`` that import a package's names on first use.
+
+    ``__getattr__`` and ``__dir__`` for ``package`` whose ``exports`` map each public
     name to the submodule that defines it; ``namespace`` is the package's ``globals()``
-    (an imported name is cached there)."""
+    (an imported name is cached there).
+    """
     def __getattr__(name: str) -> object:
         try:
             module = exports[name]

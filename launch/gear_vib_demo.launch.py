@@ -1,7 +1,22 @@
-"""Launch the simulator and the monitor of gear_vib_sim in one namespace.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+r"""
+Launch the simulator and the monitor of gear_vib_sim in one namespace.
 
     ros2 launch gear_vib_sim gear_vib_demo.launch.py
-    ros2 launch gear_vib_sim gear_vib_demo.launch.py namespace:=gearbox_1 \\
+    ros2 launch gear_vib_sim gear_vib_demo.launch.py namespace:=gearbox_1 \
         real_time_factor:=2.0 crack_depth_m:=0.0015 crack_growth_rate_mps:=0.0003
 
 The same pair as ``gear-vib demo`` (which also drives the crack growth and prints a live

@@ -1,4 +1,19 @@
-"""diagnostic_aggregator's naming rules, re-stated in Python for the tests.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+diagnostic_aggregator's naming rules, re-stated in Python for the tests.
 
 diagnostic_aggregator is not installable here; these functions restate what its Jazzy
 sources do with a status (GenericAnalyzer: match by startswith / contains / regex, items
@@ -9,14 +24,14 @@ configuration uses is restated.
 """
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass, field
+import re
 
 STALE = 3
 
 
 def output_name(name: str) -> str:
-    """StatusItem's output name: every '/' becomes ' '."""
+    """Return StatusItem's output name: every '/' becomes ' '."""
     return name.replace('/', ' ')
 
 

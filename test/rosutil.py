@@ -1,27 +1,43 @@
-"""Test helpers for real ROS 2: node processes, a probe node with its own context, and the
-set-parameters service as ``ros2 param set`` calls it.  Deadlines, never fixed sleeps."""
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Test helpers for real ROS 2.
+
+Node processes, a probe node with its own context, and the set-parameters service as
+``ros2 param set`` calls it.  Deadlines, never fixed sleeps.
+"""
 from __future__ import annotations
 
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 from typing import Callable
 
+from gear_vib_sim.signal_processing.stream import decode
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
+import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import (DurabilityPolicy, QoSProfile, ReliabilityPolicy,
-                       qos_profile_sensor_data)
+from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
-
-from gear_vib_sim.signal_processing.stream import decode
 
 ROOT = Path(__file__).resolve().parents[1]
 ROSOUT_FAILURE = 'Failed to publish log message to rosout'

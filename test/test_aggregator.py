@@ -1,4 +1,19 @@
-"""The shipped diagnostic_aggregator configuration against what two monitors publish.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The shipped diagnostic_aggregator configuration against what two monitors publish.
 
 Two monitor nodes (their own processes, namespaces /gearbox_1 and /gearbox_2, real DDS)
 publish /diagnostics; the statuses a probe receives are run through diagnostic_aggregator's
@@ -9,14 +24,13 @@ import subprocess
 import sys
 import time
 
+from aggregator_rules import Aggregator, Item
 from diagnostic_msgs.msg import DiagnosticArray
+from gear_vib_sim.apps.aggregator import aggregator_config, monitor_checks
 import pytest
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-import yaml
-
-from aggregator_rules import Aggregator, Item
-from gear_vib_sim.apps.aggregator import aggregator_config, monitor_checks
 from rosutil import NodeProcess, Probe
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config' / 'diagnostic_aggregator.yaml'
@@ -37,7 +51,7 @@ def test_shipped_config_is_the_generated_one():
 
 
 def _collect(extra_args=()):
-    """The latest /diagnostics statuses of two monitors, as aggregator items."""
+    """Return the latest /diagnostics statuses of two monitors, as aggregator items."""
     nodes = [NodeProcess('monitor_node', '-r', f'__ns:=/gearbox_{i}', *extra_args)
              for i in (1, 2)]
     probe = Probe('aggregator_probe')
@@ -63,8 +77,12 @@ def _collect(extra_args=()):
 
 
 def test_the_aggregator_config_groups_two_gearboxes():
-    """Each gearbox's group holds exactly that monitor's checks, named /Gearboxes/<ns>/<check>,
-    none missing, none from the other gearbox, none left to the aggregator's 'Other'."""
+    """
+    Each gearbox's group holds exactly that monitor's checks.
+
+    Each gearbox's group holds exactly that monitor's checks, named /Gearboxes/<ns>/<check>,
+    none missing, none from the other gearbox, none left to the aggregator's 'Other'.
+    """
     items, now = _collect()
     params = yaml.safe_load(CONFIG.read_text())['analyzers']['ros__parameters']
     agg = Aggregator(params)
@@ -85,10 +103,14 @@ def test_the_aggregator_config_groups_two_gearboxes():
 
 
 def test_short_status_names_collide_in_the_aggregator():
-    """With diagnostic_updater's short names ('monitor: fm4') the two gearboxes' statuses
+    """
+    Short status names collide in the aggregator.
+
+    With diagnostic_updater's short names ('monitor: fm4') the two gearboxes' statuses
     have the same names: the aggregator keeps one item per name, so half of them vanish,
     and no prefix can route them to their gearbox's group.  Hence the monitor's default
-    (diagnostic_updater.use_fqn: true)."""
+    (diagnostic_updater.use_fqn: true).
+    """
     items, now = _collect(['-p', 'diagnostic_updater.use_fqn:=false'])
     names = {it.name for it in items}
     assert names == {f'monitor: {c}' for c in monitor_checks()}

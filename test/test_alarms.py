@@ -1,14 +1,30 @@
-"""Tests of gear_vib_sim.signal_processing.alarms: hold times, hysteresis, transitions, STALE, baselines, specs.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Tests of gear_vib_sim.signal_processing.alarms.
+
+Hold times, hysteresis, transitions, STALE, baselines, specs.
 
 Boundaries are probed a hair (1e-6 s or 1e-6 units) on each side of the documented rule.
 """
 import math
 
-import pytest
-
-from gear_vib_sim.signal_processing.alarms import (AlarmBank, BaselineLearner, IndicatorAlarm, Level, SpecError,
-                                 ThresholdSpec, Transition)
 from gear_vib_sim.physics.params import ParameterError
+from gear_vib_sim.signal_processing.alarms import (AlarmBank, BaselineLearner, IndicatorAlarm,
+                                                   Level, SpecError, ThresholdSpec, Transition)
+import pytest
 
 EPS = 1e-6
 

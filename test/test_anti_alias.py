@@ -1,4 +1,19 @@
-"""The continuous-time anti-alias filter of the sensor outputs (anti_alias_cutoff_hz).
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The continuous-time anti-alias filter of the sensor outputs (anti_alias_cutoff_hz).
 
 The filter is an ideal zero-phase brick-wall at the cutoff acting on the periodic orbit
 before sampling: shaft orders m with m f_shaft <= cutoff pass unchanged, the rest are
@@ -9,13 +24,12 @@ evaluated at the sample phases.
 """
 import math
 
-import numpy as np
-import pytest
-
+from gear_vib_sim.physics.params import ParameterError, SPECS
 from gear_vib_sim.physics.reference import solve_reference
 from gear_vib_sim.physics.simulator import Simulator
-from gear_vib_sim.physics.params import ParameterError, SPECS
 from gear_vib_sim.physics.validation import check_consistency
+import numpy as np
+import pytest
 
 FS = 51200.0
 P = 1536                     # samples per pinion revolution at 2000 rpm and 51.2 kHz
@@ -43,9 +57,13 @@ def healthy():
 
 @pytest.fixture(scope='module')
 def reference():
-    """Lines c_0..c_M of the continuous pinion y acceleration and displacement over one
+    """
+    Return the lines c_0..c_M of the continuous signal over one revolution.
+
+    Lines c_0..c_M of the continuous pinion y acceleration and displacement over one
     revolution of the periodic orbit, from DOP853 by Gauss-Legendre quadrature (96 points
-    on each stretch between two discontinuities, where the solution is smooth)."""
+    on each stretch between two discontinuities, where the solution is smooth).
+    """
     sim = Simulator({}, CH)
     dyn = sim.model.dyn
     disc = np.unique(np.concatenate([dyn.discontinuities(), [0.0, 2 * math.pi]]))
@@ -97,11 +115,15 @@ def test_cutoff_at_or_above_nyquist_is_rejected(cutoff):
 
 # -- the periodic steady state at 1536 samples per revolution ------------------------------
 def test_healthy_tsa_has_no_line_between_mesh_harmonics(healthy):
-    """Healthy: the orbit is periodic in the mesh period, so every line off the mesh
+    """
+    Healthy: no line between the mesh harmonics above the numerical floor.
+
+    Healthy: the orbit is periodic in the mesh period, so every line off the mesh
     harmonics (orders 30 k) is numerical.  The floor is set by the piecewise-cubic
     representation of the orbit on a grid that is not symmetric from tooth to tooth (5e-7
     of the largest line at most, measured); unfiltered, the aliases of orders above Nyquist
-    put 1 % of it on orders 24 and 36."""
+    put 1 % of it on orders 24 and 36.
+    """
     on, off = healthy
     for c in CH:
         amp = 2 * np.abs(_lines(on[c], 4))
@@ -117,7 +139,10 @@ def test_healthy_tsa_has_no_line_between_mesh_harmonics(healthy):
 
 
 def test_lines_below_cutoff_are_the_continuous_signal_s(reference, healthy):
-    """The filtered TSA's lines up to the cutoff equal the continuous signal's (DOP853)
+    """
+    The filtered TSA's lines up to the cutoff equal the continuous signal's.
+
+    The filtered TSA's lines up to the cutoff equal the continuous signal's (DOP853)
     and the filtered samples equal its truncated series.  Tolerances: the measured errors
     (acceleration, displacement: 4.2e-5 and 3.8e-6 of the largest line, both at the
     mesh harmonics near the cutoff (orders 600, 540); 4.3e-5 and 6.7e-6 of the RMS in the
@@ -125,7 +150,8 @@ def test_lines_below_cutoff_are_the_continuous_signal_s(reference, healthy):
     representation (12 grid steps per period of the highest mode).  The
     unfiltered samples' mesh lines are far off (order 30 of the acceleration: 25.8 against
     1.85 m/s^2), because the aliases of mesh harmonics 255 and 257 (5 x 1536 = 30 x 256)
-    land on it."""
+    land on it.
+    """
     _, c = reference
     on, off = healthy
     theta = 2 * math.pi * np.arange(P) / P
@@ -147,9 +173,12 @@ def test_lines_below_cutoff_are_the_continuous_signal_s(reference, healthy):
 
 
 def test_crack_sidebands_remain(healthy):
-    """The largest crack's sidebands around the 4th harmonic (orders 119, 121) pass the
-    filter: in the displacement (hardly aliased) they match the unfiltered ones, in both
-    channels they stand far above the healthy floor."""
+    """
+    The largest crack's sidebands around the 4th harmonic (orders 119, 121) pass the filter.
+
+    In the displacement (hardly aliased) they match the unfiltered ones, in both channels
+    they stand far above the healthy floor.
+    """
     on_h, _ = healthy
     cracked = _run(LARGEST, 4 * P)
     cracked_off = _run(dict(LARGEST, **OFF), 4 * P)
@@ -165,9 +194,13 @@ def test_crack_sidebands_remain(healthy):
 
 # -- other paths ---------------------------------------------------------------------------
 def test_non_integer_samples_per_revolution():
-    """2137 rpm: the filtered orbit is evaluated from a band-limited table (quintic
+    """
+    2137 rpm: the band-limited table equals the truncated series at the samples.
+
+    2137 rpm: the filtered orbit is evaluated from a band-limited table (quintic
     Hermite, 8192 cells); it must equal the truncated series at the sample phases
-    (measured: 1.6e-8 and 4.5e-9 of the peak for acceleration and displacement)."""
+    (measured: 1.6e-8 and 4.5e-9 of the peak for acceleration and displacement).
+    """
     sim = Simulator({'pinion_speed_rpm': 2137.0}, CH + ['mesh_force'])
     model = sim.model
     assert model.samples_per_rev is None and model.filtering
@@ -211,9 +244,12 @@ def test_cutoff_can_be_changed_at_run_time():
 
 
 def test_transient_then_filtered_steady_state():
-    """After a load step the state (the physics) does not depend on the filter; the
-    transient (the deviation from the new orbit, about 1.1 s) is unfiltered, then the
-    output is the filtered periodic orbit of the new operating point again."""
+    """
+    After a load step the state (the physics) does not depend on the filter.
+
+    The transient (the deviation from the new orbit, about 1.1 s) is unfiltered, then the
+    output is the filtered periodic orbit of the new operating point again.
+    """
     on, off = Simulator(channels=CH), Simulator(OFF, channels=CH)
     for sim in (on, off):
         sim.step(1000)

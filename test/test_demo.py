@@ -1,8 +1,24 @@
-"""The live demo (gear-vib demo, ./scripts/demo) and the launch file.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The live demo (gear-vib demo, ./scripts/demo) and the launch file.
 
 The launch file cannot run here (launch is not on PyPI): it is executed against stand-ins
 of the launch / launch_ros classes it uses, which record their arguments, and the result
-is checked against setup.py and the parameter contract."""
+is checked against setup.py and the parameter contract.
+"""
 import ast
 import os
 from pathlib import Path
@@ -14,10 +30,10 @@ import threading
 import time
 import types
 
-import pytest
-
 from gear_vib_sim.physics.params import ALL_SPECS, check_value, SIMULATOR_SPECS, SPECS
-from gear_vib_sim.signal_processing.monitor_config import check_param, MONITOR_PARAMS, MONITOR_TABLE
+from gear_vib_sim.signal_processing.monitor_config import (check_param, MONITOR_PARAMS,
+                                                           MONITOR_TABLE)
+import pytest
 
 from rosutil import node_env, ROOT
 
@@ -91,7 +107,8 @@ def test_launch_file_starts_both_executables_with_known_parameters(monkeypatch):
             assert pv.kwargs['value_type'] is {**ALL_SPECS, **MONITOR_TABLE}[name].kind, name
             arg = pv.args[0].args[0]
             assert arg in declared, name
-            default = {**ALL_SPECS, **MONITOR_TABLE}[name].kind(declared[arg])    # the argument's default text
+            # the argument's default text
+            default = {**ALL_SPECS, **MONITOR_TABLE}[name].kind(declared[arg])
             check = check_param if exe == 'monitor' else check_value
             assert check(name, default) == default, name
     assert 'namespace' in declared

@@ -1,4 +1,19 @@
-"""Tests of the 6-DOF dynamics (Chen & Shao 2011, Eqs. 21-22) and the streaming simulator.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Tests of the 6-DOF dynamics (Chen & Shao 2011, Eqs. 21-22) and the streaming simulator.
 
 The reference for accuracy is ``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-10) on the
 same equations (:func:`gear_vib_sim.physics.solve_reference`).  It gives point values of
@@ -9,14 +24,13 @@ healthy response at the same operating point, sample by sample.
 """
 import math
 
-import numpy as np
-import pytest
-
 from gear_vib_sim.physics.equations import CHANNEL_UNITS, CHANNELS, GearDynamics
+from gear_vib_sim.physics.params import ParameterError
 from gear_vib_sim.physics.propagation import PeriodicModel
 from gear_vib_sim.physics.reference import solve_reference
 from gear_vib_sim.physics.simulator import Simulator
-from gear_vib_sim.physics.params import ParameterError
+import numpy as np
+import pytest
 
 try:
     from gear_vib_sim.signal_processing import indicators as _ind
@@ -201,12 +215,15 @@ STEP = dict(LARGEST, load_torque_nm=90.0)    # a crack and a load step: a large 
 
 
 def test_transient_after_a_change_against_dop853():
-    """A crack and load change mid-revolution, then three revolutions of transient: the
-    rest of the first revolution is propagated from the state, the following ones come
-    from the per-revolution transient basis (table + basis @ e); both must match
+    """
+    A crack and load change mid-revolution, then three revolutions of transient.
+
+    The rest of the first revolution is propagated from the state, the following ones
+    come from the per-revolution transient basis (table + basis @ e); both must match
     solve_ivp.  The accelerations show the first part (their transient is over within a
-    revolution); the pinion speed carries the slow speed-controller transient through the
-    basis revolutions, so it is checked there."""
+    revolution); the pinion speed carries the slow speed-controller transient through
+    the basis revolutions, so it is checked there.
+    """
     sim = Simulator(RAW, ['pinion_y_accel', 'pinion_speed'])
     sim.step(1000)
     sim.update(STEP)
@@ -231,8 +248,12 @@ def test_transient_after_a_change_against_dop853():
 
 
 def test_state_inside_a_transient_revolution_against_dop853():
-    """A second change while a transient revolution is playing: the state there is
-    rebuilt from the revolution's start on demand and must be the exact one."""
+    """
+    A second change while a transient revolution is playing.
+
+    The state there is rebuilt from the revolution's start on demand and must be the
+    exact one.
+    """
     sim = Simulator(RAW, ['pinion_y_accel'])
     sim.step(1000)
     sim.update(STEP)
@@ -258,9 +279,13 @@ def test_state_inside_a_transient_revolution_against_dop853():
 
 
 def test_realign_after_a_speed_change():
-    """Back at a speed with whole samples per revolution after a speed change, the grid
+    """
+    Realigning after a speed change leaves the signal unchanged.
+
+    Back at a speed with whole samples per revolution after a speed change, the grid
     is not on the samples; realigning rebuilds it there without changing the signal
-    beyond the numerical error, and transients take the basis path again."""
+    beyond the numerical error, and transients take the basis path again.
+    """
     sim = Simulator(RAW, ['pinion_y_accel'])
     sim.step(1000)
     assert not sim.needs_realign
@@ -294,8 +319,12 @@ def test_accuracy_against_dop853_non_integer_samples_per_revolution():
 
 
 def test_contact_loss_fallback_against_dop853():
-    """A load drop from 60 to 2 N m: the transient lifts the teeth apart; the revolution
-    is integrated piecewise (contact / free flight) and must match solve_ivp."""
+    """
+    A load drop from 60 to 2 N m: the transient lifts the teeth apart.
+
+    The revolution is integrated piecewise (contact / free flight) and must match
+    solve_ivp.
+    """
     sim = Simulator(RAW, channels=['pinion_y_accel', 'mesh_force', 'mesh_stiffness'])
     sim.step(1000)
     sim.update({'load_torque_nm': 2.0})
@@ -311,9 +340,12 @@ def test_contact_loss_fallback_against_dop853():
 
 
 def test_contact_loss_in_a_whole_revolution_against_dop853():
-    """The load drop just before a revolution ends: the contact loss falls in the next,
-    whole revolution, where the basis path must see it (its contact check) and hand the
-    revolution to the piecewise integration."""
+    """
+    The load drop just before a revolution ends.
+
+    The contact loss falls in the next, whole revolution, where the basis path must see
+    it (its contact check) and hand the revolution to the piecewise integration.
+    """
     sim = Simulator(RAW, channels=['pinion_y_accel', 'mesh_force'])
     sim.step(P - 5)
     sim.update({'load_torque_nm': 2.0})
@@ -358,8 +390,12 @@ def test_healthy_spectrum_peaks_at_mesh_harmonics():
 
 
 def test_mean_mesh_force_balances_the_load():
-    """Gear: mean(N rb2 - M_gf) = Tg exactly in the periodic state (its angular
-    acceleration averages to zero); friction's share M_gf is a fraction of a percent."""
+    """
+    The mean mesh force balances the load in the periodic state.
+
+    Gear: mean(N rb2 - M_gf) = Tg exactly in the periodic state (its angular
+    acceleration averages to zero); friction's share M_gf is a fraction of a percent.
+    """
     sim = Simulator(channels=['mesh_force'])
     out = sim.step(4 * P)
     dyn = sim.model.dyn
@@ -398,9 +434,13 @@ class _ConstantMesh:
 
 
 def test_free_vibration_conserves_energy():
-    """No damping, friction or load, constant mesh stiffness: the energy of a free
+    """
+    A free vibration conserves its energy.
+
+    No damping, friction or load, constant mesh stiffness: the energy of a free
     vibration (bearings, drive spring, mesh with k delta_+^2 / 2) stays constant, through
-    contact loss and re-contact too (the teeth separate at zero load)."""
+    contact loss and re-contact too (the teeth separate at zero load).
+    """
     from gear_vib_sim.physics.geometry import GearPair
     values = {'load_torque_nm': 0.0, 'friction_coeff': 0.0, 'mesh_damping_ns_per_m': 0.0,
               'pinion_bearing_damping_ns_per_m': 0.0, 'gear_bearing_damping_ns_per_m': 0.0,

@@ -1,18 +1,32 @@
-"""Tests of gear_vib_sim.signal_processing.indicators against analytic truths (no values copied from the code).
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
-Reference values: moments of a sine and of Gaussian noise, exact spectral lines built into
-the test signals, the 1/sqrt(M) law of averaging, and independent batch formulas (numpy,
-scipy.stats) for the streaming moments.  Tolerances on random data are stated in sigmas of
-the estimator, from its known asymptotic variance.
+"""
+Tests of gear_vib_sim.signal_processing.indicators against analytic truths.
+
+No values copied from the code.  Reference values: moments of a sine and of Gaussian noise,
+exact spectral lines built into the test signals, the 1/sqrt(M) law of averaging, and
+independent batch formulas (numpy, scipy.stats) for the streaming moments.  Tolerances on
+random data are stated in sigmas of the estimator, from its known asymptotic variance.
 """
 import math
 import warnings
 
+from gear_vib_sim.signal_processing import indicators as ind
 import numpy as np
 import pytest
 from scipy import stats
-
-from gear_vib_sim.signal_processing import indicators as ind
 
 FS = 51200.0
 SHAFT_HZ = 2000.0 / 60.0
@@ -257,10 +271,14 @@ def order_wave(order: int, amp: float, phase: float = 0.0) -> np.ndarray:
 
 
 def test_streaming_resampler_is_the_cubic_spline_with_margins(monkeypatch):
-    """With samples beyond both ends of the wanted angles (a stream), the resampler is
+    """
+    The streaming resampler is the cubic spline with margins.
+
+    With samples beyond both ends of the wanted angles (a stream), the resampler is
     the time-grid spline (scipy.ndimage); at constant speed it must be the interpolating
     cubic spline in angle (CubicSpline) to 1e-8, and under a speed ramp it must be at
-    least as close as CubicSpline to the true signal."""
+    least as close as CubicSpline to the true signal.
+    """
     from scipy.interpolate import CubicSpline
     rng = np.random.default_rng(3)
     fs, n, spr = 51200.0, 12 * 1536, 1536
@@ -353,7 +371,7 @@ def test_time_domain_ser_matches_the_built_in_sidebands():
 
 
 def once_per_rev_impulse(theta: np.ndarray, height: float = 0.5) -> np.ndarray:
-    """A Gaussian pulse (sigma 50 us: broadband up to ~4 kHz) at pinion angle 1 rad."""
+    """Return a Gaussian pulse (sigma 50 us: broadband up to ~4 kHz) at pinion angle 1 rad."""
     lag = np.mod(theta - 1.0 + np.pi, 2 * np.pi) - np.pi      # angle from the hit, +/- pi
     return height * np.exp(-0.5 * (lag / (2 * np.pi * SHAFT_HZ * 50e-6)) ** 2)
 

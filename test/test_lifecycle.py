@@ -1,3 +1,17 @@
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """How the nodes end: Ctrl-C (SIGINT) and SIGTERM, each node in its own process."""
 import signal
 import time
@@ -15,8 +29,12 @@ RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 @pytest.mark.parametrize('module', ['simulator_node', 'monitor_node'])
 def test_a_signal_ends_the_node_cleanly_and_its_last_logs_reach_rosout(module, sig):
-    """Exit code 0 within 2 s, no traceback, and the lines logged while stopping (the
-    simulator's timing record) are published, not refused by a shut-down context."""
+    """
+    A signal ends the node cleanly and its last logs reach /rosout.
+
+    Exit code 0 within 2 s, no traceback, and the lines logged while stopping (the
+    simulator's timing record) are published, not refused by a shut-down context.
+    """
     ns = f'/t_end_{module[:3]}_{sig.name.lower()}'
     node = NodeProcess(module, '-r', f'__ns:={ns}')
     probe = Probe('end_probe')

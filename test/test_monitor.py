@@ -1,21 +1,39 @@
-"""The monitor's pure core (gear_vib_sim.signal_processing.monitor): parameters, windows and indicators,
-input checks, alarm boundaries, STALE, baseline and reconfiguration.  No ROS here."""
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Tests of the monitor's pure core (no ROS).
+
+The monitor's pure core (gear_vib_sim.signal_processing.monitor): parameters, windows and
+indicators, input checks, alarm boundaries, STALE, baseline and reconfiguration.  No ROS
+here.
+"""
 import math
 from pathlib import Path
 
+from gear_vib_sim.physics.params import ParameterError
+from gear_vib_sim.signal_processing import indicators as ind
+from gear_vib_sim.signal_processing.alarms import Level
+from gear_vib_sim.signal_processing.monitor import BAD_INPUT, InputChecker, Monitor, WindowEngine
+from gear_vib_sim.signal_processing.monitor_config import (check_param, indicator_names,
+                                                           MONITOR_ALARM_GROUPS, monitor_defaults,
+                                                           MONITOR_PARAMS, MONITOR_TABLE,
+                                                           MonitorConfig)
+from gear_vib_sim.signal_processing.stream import Stamp
 import numpy as np
 import pytest
 import yaml
-
-from gear_vib_sim.signal_processing import indicators as ind
-from gear_vib_sim.signal_processing.alarms import Level
-from gear_vib_sim.physics.params import ParameterError
-from gear_vib_sim.signal_processing.monitor import BAD_INPUT, InputChecker, Monitor, WindowEngine
-from gear_vib_sim.signal_processing.stream import Stamp
-from gear_vib_sim.signal_processing.monitor_config import (check_param, indicator_names,
-                                                           MONITOR_ALARM_GROUPS, MONITOR_PARAMS,
-                                                           MONITOR_TABLE, monitor_defaults,
-                                                           MonitorConfig)
 
 ROOT = Path(__file__).resolve().parents[1]
 FS = 51200.0
@@ -43,8 +61,8 @@ class Stream:
         self.omega = rpm / 60.0 * 2 * math.pi
         self.n, self.t0, self.theta = 0, t0, 0.0
 
-    def next(self, n=None, signal=None, rpm=None):
-        """The next block as a (labels, sizes, strides, offset, flat data) message."""
+    def next(self, n=None, signal=None, rpm=None):  # noqa: A003 (test_monitor_node uses it)
+        """Return the next block as a (labels, sizes, strides, offset, flat data) message."""
         n = n or self.block
         if rpm is not None:
             self.omega = rpm / 60.0 * 2 * math.pi
@@ -81,7 +99,7 @@ def config(**kw):
 
 
 def only(check, mode='absolute', warn=1.0, error=5.0, deadband=0.1, hold=0.0, **kw):
-    """A config with every alarm off except one."""
+    """Return a config with every alarm off except one."""
     p = {f'alarms.{g}.mode': 'disabled' for g in MONITOR_ALARM_GROUPS}
     p.update({f'alarms.{check}.mode': mode, f'alarms.{check}.warn': warn,
               f'alarms.{check}.error': error, f'alarms.{check}.deadband_fraction': deadband,
@@ -93,6 +111,7 @@ def only(check, mode='absolute', warn=1.0, error=5.0, deadband=0.1, hold=0.0, **
 # -- parameters ----------------------------------------------------------------------------
 def test_config_file_holds_every_default():
     data = yaml.safe_load((ROOT / 'config' / 'monitor.yaml').read_text())
+
     def flat(tree, prefix=''):          # nested maps are dotted names, as rcl reads them
         for key, value in tree.items():
             if isinstance(value, dict):
@@ -159,8 +178,12 @@ def test_defaults_are_consistent_and_relative_to_the_baseline():
 # -- windows and indicators ----------------------------------------------------------------
 @pytest.mark.parametrize('block', [1024, 700, 3000])
 def test_stream_time_to_update_predicts_the_next_frame(block):
-    """What the node's wake-ups rely on: before each block, the predicted stream time
-    to the next update says whether that block completes it."""
+    """
+    The predicted stream time to the next update says which block completes it.
+
+    What the node's wake-ups rely on: before each block, the predicted stream time
+    to the next update says whether that block completes it.
+    """
     eng = WindowEngine(config())
     s = Stream(tone({30: 1.0}), block=block)
     assert eng.stream_time_to_update() is None          # nothing yet
@@ -177,8 +200,12 @@ def test_stream_time_to_update_predicts_the_next_frame(block):
 
 
 def test_indicators_of_known_lines():
-    """Mesh 30 (1.0), sidebands 31 (0.2) and 27 (0.1), 2nd harmonic 60 (0.5): every
-    indicator has a closed form or equals the core function on the same revolutions."""
+    """
+    Indicators of known spectral lines.
+
+    Mesh 30 (1.0), sidebands 31 (0.2) and 27 (0.1), 2nd harmonic 60 (0.5): every
+    indicator has a closed form or equals the core function on the same revolutions.
+    """
     amps = {30: 1.0, 31: 0.2, 27: 0.1, 60: 0.5}
     c = config()
     eng = WindowEngine(c)
@@ -213,8 +240,12 @@ def test_indicators_of_known_lines():
 
 
 def test_windows_follow_a_speed_change():
-    """The signal is locked to the shaft angle: after a change from 2000 to 1400 rpm the
-    windows still hold window_revs revolutions and the sideband amplitude is unchanged."""
+    """
+    The windows follow a speed change.
+
+    The signal is locked to the shaft angle: after a change from 2000 to 1400 rpm the
+    windows still hold window_revs revolutions and the sideband amplitude is unchanged.
+    """
     c = config()
     mon = Monitor(c, 0.0)
     s = Stream(tone({30: 1.0, 31: 0.2}, noise=0.01))
@@ -231,8 +262,12 @@ def test_windows_follow_a_speed_change():
 
 
 def test_one_update_per_update_revs_equals_the_sliding_window():
-    """Feeding the TSA once per update (update_revs 5) gives the same frames as updating
-    every revolution, at the same revolutions."""
+    """
+    One TSA update per update_revs equals the sliding window.
+
+    Feeding the TSA once per update (update_revs 5) gives the same frames as updating
+    every revolution, at the same revolutions.
+    """
     out = {}
     for hop in (1, 5):
         mon = Monitor(config(update_revs=hop), 0.0)
@@ -323,8 +358,12 @@ def test_each_kind_of_bad_input_is_counted_and_the_windows_recover(kind):
 
 
 def _stamped(msg, t0_ns, first_index, time_error_s=0.0):
-    """The same message with the stream's exact stamp on dim[0] (and its time column
-    shifted by time_error_s, which the stamp overrides)."""
+    """
+    Return the same message with the stream's exact stamp on dim[0].
+
+    The same message with the stream's exact stamp on dim[0] (and its time column
+    shifted by time_error_s, which the stamp overrides).
+    """
     labels, sizes, strides, off, data = msg
     data = data.copy()
     data[0::3] += time_error_s
@@ -332,9 +371,13 @@ def _stamped(msg, t0_ns, first_index, time_error_s=0.0):
 
 
 def test_the_monitor_takes_sample_times_from_the_stamp():
-    """A stamped stream whose float time column is wrong by up to 4 sample periods
+    """
+    The monitor takes sample times from the stamp, not from the time column.
+
+    A stamped stream whose float time column is wrong by up to 4 sample periods
     (alternating) is continuous by its stamp: no gap, no bad input, frames at the stamp's
-    times; the same messages without the stamp are gaps and out-of-order messages."""
+    times; the same messages without the stamp are gaps and out-of-order messages.
+    """
     t0_ns = int(T0 * 1e9)
     s = Stream(tone({30: 1.0}))
     msgs = [s.next() for _ in range(60)]
@@ -353,10 +396,14 @@ def test_the_monitor_takes_sample_times_from_the_stamp():
 
 
 def test_lost_messages_are_counted_exactly_and_warn_only_as_a_rate():
-    """Lost samples come from the stamp's index jump; one lost message (1024 samples) in
+    """
+    Lost messages are counted exactly and warn only as a rate.
+
+    Lost samples come from the stamp's index jump; one lost message (1024 samples) in
     the 10 s loss window (512000 samples at 51.2 kHz) is 0.2 %, below the 1 % limit: OK.
     Five are 0.99 %: still OK; the sixth makes 1.19 %: WARN with the rate in the message;
-    it clears once the losses leave the window."""
+    it clears once the losses leave the window.
+    """
     t0_ns = int(T0 * 1e9)
     s = Stream(tone({30: 1.0}))
     mon = Monitor(config(), 0.0)
@@ -419,15 +466,23 @@ def test_a_stopped_shaft_pauses_the_indicators():
 
 # -- alarms --------------------------------------------------------------------------------
 def _per_rev_stream(levels_rms):
-    """One message per revolution (1536 samples at 2000 rpm): a mesh tone whose RMS over
-    that revolution is exactly the given value."""
+    """
+    Return a stream of one message per revolution with a set RMS each.
+
+    One message per revolution (1536 samples at 2000 rpm): a mesh tone whose RMS over
+    that revolution is exactly the given value.
+    """
     s = Stream(tone({30: 1.0}), block=1536)
     return s, [s.next(signal=tone({30: math.sqrt(2) * r})) for r in levels_rms]
 
 
 def test_hold_time_at_its_boundary():
-    """hold 0.285 s = 9.5 revolutions at 2000 rpm: 10 updates at or above the limit span
-    0.27 s (not raised), 11 span 0.30 s (raised at the 11th)."""
+    """
+    The hold time at its boundary.
+
+    hold 0.285 s = 9.5 revolutions at 2000 rpm: 10 updates at or above the limit span
+    0.27 s (not raised), 11 span 0.30 s (raised at the 11th).
+    """
     c = only('rms', warn=1.0, error=5.0, hold=0.285, window_revs=1, update_revs=1)
     mon = Monitor(c, 0.0)
     _, msgs = _per_rev_stream([0.5] * 5 + [1.02] * 10 + [0.5] * 5 + [1.02] * 11 + [0.5])
@@ -446,7 +501,11 @@ def test_hold_time_at_its_boundary():
 
 
 def test_hysteresis_at_its_boundary():
-    """warn 1.0, deadband 0.1: set at >= 1.0, kept down to 0.9, cleared below 0.9."""
+    """
+    Hysteresis at its boundary.
+
+    warn 1.0, deadband 0.1: set at >= 1.0, kept down to 0.9, cleared below 0.9.
+    """
     c = only('rms', warn=1.0, error=5.0, deadband=0.1, hold=0.0, window_revs=1,
              update_revs=1)
     mon = Monitor(c, 0.0)
@@ -555,9 +614,13 @@ def test_the_raw_buffer_stays_within_a_window_and_an_update():
 
 # -- batches ---------------------------------------------------------------------------------
 def _eventful_stream():
-    """Messages with every kind of bad input, a speed change, a small and a large
+    """
+    Return messages with every kind of event a batch may straddle.
+
+    Messages with every kind of bad input, a speed change, a small and a large
     sample-rate change, a stopped shaft, shorter blocks and a fault that raises alarms:
-    what a batch may straddle.  Returns the messages and the indices of the events."""
+    what a batch may straddle.  Returns the messages and the indices of the events.
+    """
     healthy = tone({30: 1.0, 31: 0.05, 60: 0.3}, noise=0.05, seed=3)
     cracked = tone({30: 1.0, 29: 0.6, 31: 0.6, 60: 0.3, 7: 0.4}, noise=0.3, seed=4)
     s = Stream(healthy)
@@ -651,9 +714,13 @@ def _partitions(n, events, seed):
 
 
 def _run(msgs, sizes, batched):
-    """Feed ``msgs`` in batches of ``sizes`` (each batch at the wall time of its last
+    """
+    Feed ``msgs`` in batches of ``sizes`` and return what the monitor gave.
+
+    Feed ``msgs`` in batches of ``sizes`` (each batch at the wall time of its last
     message, one tick after it); what the monitor gave, its state after each batch, and
-    what it holds at the end."""
+    what it holds at the end.
+    """
     mon = Monitor(config(baseline_revs=10, bad_input_hold_s=0.3, loss_window_s=0.3,
                          **{'alarms.rms.hold_s': 0.05}), 0.0)
     frames, trs, states = [], [], []

@@ -1,7 +1,25 @@
-"""The monitor node over real DDS, in its own process, with the simulator or a synthetic
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The monitor node over real DDS, in its own process.
+
+The monitor node over real DDS, in its own process, with the simulator or a synthetic
 publisher in the test: healthy, a growing crack, STALE and recovery, every kind of bad
 input, hysteresis and hold time at their boundaries, parameters, the baseline service and
-the entry points.  Deadlines everywhere, never fixed sleeps."""
+the entry points.  Deadlines everywhere, never fixed sleeps.
+"""
 import array
 import math
 from pathlib import Path
@@ -9,18 +27,16 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from gear_vib_sim.signal_processing.monitor_config import MONITOR_ALARM_GROUPS
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import DescribeParameters, SetParameters
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosutil import block_of, LATCHED, NodeProcess, Probe
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
-
-from gear_vib_sim.signal_processing.monitor_config import MONITOR_ALARM_GROUPS
-
-from rosutil import block_of, LATCHED, NodeProcess, Probe
 from test_monitor import LABELS, message, Stream, tone
 
 pytestmark = pytest.mark.timeout(240)
@@ -106,8 +122,12 @@ class Publisher:
             self.probe.spin_for(self.period)
 
     def send_until(self, make, cond, timeout: float, what: str) -> None:
-        """Send make() messages until cond() (the first ones may be lost while the
-        best-effort subscriber is still matching the publisher)."""
+        """
+        Send make() messages until cond().
+
+        Send make() messages until cond() (the first ones may be lost while the
+        best-effort subscriber is still matching the publisher).
+        """
         end = time.monotonic() + timeout
         while not cond():
             assert time.monotonic() < end, f'{what} within {timeout} s'
@@ -195,10 +215,13 @@ def test_healthy_ok_after_the_baseline_and_no_false_alarm(pair, probe):
 
 
 def test_growing_crack_warn_then_error_and_sidebands_rise(pair, probe):
-    """The crack is grown by parameter updates on the simulator.  The residual RMS check
-    (factor 1.3 / 3.0 of its baseline here) must go WARN after the first step and ERROR
-    after the second, each within 120 revolutions of the crack reaching the signal (hold
-    3 s = 100 revolutions, window 10, hop 5)."""
+    """
+    The crack is grown by parameter updates on the simulator.
+
+    The residual RMS check (factor 1.3 / 3.0 of its baseline here) must go WARN after the
+    first step and ERROR after the second, each within 120 revolutions of the crack
+    reaching the signal (hold 3 s = 100 revolutions, window 10, hop 5).
+    """
     v = View(probe, pair.NS)
     faults = probe.listen(f'{pair.NS}/fault_state', LATCHED)
     v.until(v.learned, 60, 'every baseline learned')
@@ -274,8 +297,12 @@ SYN_NS = '/t_syn'
 
 @pytest.fixture(scope='module')
 def syn():
-    """Window of one revolution, every alarm off but rms: absolute, warn 1.0, error 5.0,
-    deadband 10 %, hold 0.285 s (9.5 revolutions at 2000 rpm)."""
+    """
+    Start a monitor with a window of one revolution and only the rms alarm on.
+
+    Window of one revolution, every alarm off but rms: absolute, warn 1.0, error 5.0,
+    deadband 10 %, hold 0.285 s (9.5 revolutions at 2000 rpm).
+    """
     args = ['-r', f'__ns:={SYN_NS}', '-p', 'window_revs:=1', '-p', 'update_revs:=1', '-p',
             'baseline_revs:=10', '-p', 'diagnostics_period_s:=0.2']
     for g in MONITOR_ALARM_GROUPS:
@@ -293,8 +320,12 @@ _STREAMS = [0]
 
 
 def _clock_stream(probe, **kw) -> Stream:
-    """A synthetic stream in ROS time, 1000 s after the previous test's (which ran ahead
-    of the wall clock): it starts a new segment instead of arriving out of order."""
+    """
+    Return a synthetic stream in ROS time, 1000 s after the previous test's.
+
+    A synthetic stream in ROS time, 1000 s after the previous test's (which ran ahead
+    of the wall clock): it starts a new segment instead of arriving out of order.
+    """
     _STREAMS[0] += 1
     t0 = probe.node.get_clock().now().nanoseconds * 1e-9 + 1000.0 * _STREAMS[0]
     return Stream(tone({30: 1.0, 31: 0.1}, noise=0.01), t0=t0, **kw)
@@ -359,9 +390,13 @@ def test_every_kind_of_bad_input_is_counted_and_survived(syn, probe):
 
 
 def test_hold_time_and_hysteresis_at_their_boundaries(syn, probe):
-    """One message per revolution whose RMS is set exactly: 10 updates above the warn
+    """
+    Hold time and hysteresis at their boundaries, over DDS.
+
+    One message per revolution whose RMS is set exactly: 10 updates above the warn
     limit (0.27 s < hold 0.285 s) raise nothing, 11 (0.30 s) raise WARN at the 11th; inside
-    the deadband (0.91..0.99) it stays WARN, at 0.89 it clears."""
+    the deadband (0.91..0.99) it stays WARN, at 0.89 it clears.
+    """
     v = View(probe, SYN_NS)
     pub = Publisher(probe, SYN_NS, period=0.006)
     s = _clock_stream(probe, block=1536)
@@ -452,8 +487,12 @@ def test_reset_baseline_service_learns_again(syn, probe):
 
 # -- entry points ---------------------------------------------------------------------------
 def test_console_script_and_gear_vib_monitor(probe):
-    """What `ros2 run gear_vib_sim monitor` executes (the console script installed into
-    lib/gear_vib_sim by colcon, here the venv's) and `gear-vib monitor`."""
+    """
+    The console script of ``ros2 run gear_vib_sim monitor`` and ``gear-vib monitor``.
+
+    What `ros2 run gear_vib_sim monitor` executes (the console script installed into
+    lib/gear_vib_sim by colcon, here the venv's) and `gear-vib monitor`.
+    """
     bindir = Path(sys.executable).parent
     nodes = [NodeProcess('', '-r', '__ns:=/t_run', cmd=[str(bindir / 'monitor')]),
              NodeProcess('', '-r', '__ns:=/t_cli', cmd=[str(bindir / 'gear-vib'), 'monitor'])]
@@ -498,10 +537,14 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - f0)
 
 
 def test_freed_memory_is_kept_for_the_next_update():
-    """main() calls keep_freed_memory(): without it glibc may return the freed
+    """
+    Freed memory is kept for the next update.
+
+    main() calls keep_freed_memory(): without it glibc may return the freed
     temporaries to the system and the next update faults their pages in again (glibc's
     start-up thresholds, 128 kB, here fixed so that the case is reproducible; in the node
-    its adaptive thresholds gave 400-900 page faults a second, measured)."""
+    its adaptive thresholds gave 400-900 page faults a second, measured).
+    """
     import subprocess
     root = Path(__file__).resolve().parents[1]
     faults = {}

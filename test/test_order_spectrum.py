@@ -1,18 +1,35 @@
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """The band-limited (chirp-z) time-synchronous average."""
 import math
 
-import numpy as np
-import pytest
-
 from gear_vib_sim.signal_processing import indicators as ind
 from gear_vib_sim.signal_processing.order_spectrum import SpeedVariationError, tsa_chirp_z
+import numpy as np
+import pytest
 
 FS = 51200.0
 
 
 def shaft_signal(rpm, seconds, lines, phase0=0.3):
-    """Sum of shaft-locked sines {order: amplitude}, with its angle; no content above
-    Nyquist (so any line that appears elsewhere is an artefact of the method)."""
+    """
+    Return a sum of shaft-locked sines {order: amplitude}, with its angle.
+
+    No content above Nyquist (so any line that appears elsewhere is an artefact of the
+    method).
+    """
     t = np.arange(int(seconds * FS)) / FS
     omega = rpm / 60 * 2 * math.pi
     angle = phase0 + omega * t

@@ -1,3 +1,17 @@
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """Package metadata and architecture rules: what colcon, rosdep and a reviewer rely on."""
 import ast
 from pathlib import Path
@@ -74,7 +88,7 @@ def test_every_module_lives_in_a_layer():
 
 @pytest.mark.parametrize('path', modules(), ids=lambda p: str(p.relative_to(PKG)))
 def test_imports_run_one_way(path):
-    """applications -> ROS -> signal processing -> physics: never upwards."""
+    """Imports run one way: applications -> ROS -> signal processing -> physics: never upwards."""
     layer = layer_of(path)
     if layer is None:
         assert not package_imports(path), path

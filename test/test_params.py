@@ -1,12 +1,25 @@
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """The parameter contract: defaults file, -p parsing, rejection of bad values."""
 import math
 from pathlib import Path
 
+from gear_vib_sim.physics.params import (check_value, load_params_file, ParameterError,
+                                         parse_override, resolve, SPECS)
 import pytest
 import yaml
-
-from gear_vib_sim.physics.params import (SPECS, ParameterError, check_value, load_params_file,
-                                 parse_override, resolve)
 
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'gear_pair.yaml'
 

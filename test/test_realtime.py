@@ -1,11 +1,27 @@
-"""Tests of the wall-clock pacing (gear_vib_sim.signal_processing.realtime): no drift, exact inverse, and the
-lateness record the simulator node reports."""
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Tests of the wall-clock pacing (gear_vib_sim.signal_processing.realtime).
+
+No drift, exact inverse, and the lateness record the simulator node reports.
+"""
 import math
 
+from gear_vib_sim.signal_processing.realtime import arrival_delay_s, Lateness, Pacer
 import numpy as np
 import pytest
-
-from gear_vib_sim.signal_processing.realtime import arrival_delay_s, Lateness, Pacer
 
 
 def test_due_is_exact_over_a_long_run_and_due_at_inverts_it():
@@ -50,11 +66,15 @@ def test_lateness_percentiles_use_the_recent_window():
 
 
 def test_arrival_delay_wakes_just_after_the_message_holding_the_wanted_sample():
-    """A real-time stream of 1024-sample messages: message k holds the samples of stream
+    """
+    The planned wake-up is just after the message holding the wanted sample.
+
+    A real-time stream of 1024-sample messages: message k holds the samples of stream
     time ((k - 1) M, k M] and arrives at k M + transport delay.  Woken at a random instant
     after message j arrived, waiting for a sample ``ahead`` past its end, the planned
     wake-up is the slack after the message holding that sample arrives (5 ms from now at
-    the soonest)."""
+    the soonest).
+    """
     rng = np.random.default_rng(5)
     fs, n, slack = 51200.0, 1024, 0.003
     m = n / fs

@@ -1,23 +1,36 @@
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """The simulator node over real DDS, in its own process, as a user runs it."""
 from fractions import Fraction
 import math
+from pathlib import Path
 import re
 import shutil
 import signal
 import subprocess
 import sys
 import tempfile
-from pathlib import Path
 
+from gear_vib_sim.physics.params import DEFAULT_CHANNELS
+from gear_vib_sim.signal_processing.stream import to_arrays
 import numpy as np
 import pytest
 from rcl_interfaces.srv import DescribeParameters
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from gear_vib_sim.physics.params import DEFAULT_CHANNELS
-from gear_vib_sim.signal_processing.stream import to_arrays
-
-from rosutil import LATCHED, ROOT, NodeProcess, Probe, block_of, stitch
+from rosutil import block_of, LATCHED, NodeProcess, Probe, ROOT, stitch
 
 FS = 51200.0
 pytestmark = pytest.mark.timeout(180)
@@ -143,8 +156,8 @@ def test_crack_change_shows_in_signal_and_fault_state(probe):
         res = probe.set_parameters('/t_crack/simulator', crack_depth_m=1.2e-3,
                                    crack_depth_end_m=1.2e-3, crack_length_m=0.02)
         assert all(r.successful for r in res)
-        target = dict(crack_depth_m=1.2e-3, crack_depth_end_m=1.2e-3, crack_length_m=0.02,
-                      crack_through_width=1.0)
+        target = {'crack_depth_m': 1.2e-3, 'crack_depth_end_m': 1.2e-3, 'crack_length_m': 0.02,
+                  'crack_through_width': 1.0}
         assert probe.spin_until(lambda: all(
             fault_fields(faults[-1])[k] == v for k, v in target.items()), 10), \
             fault_fields(faults[-1])
@@ -218,8 +231,12 @@ def test_bad_start_parameter_exits_with_a_reason():
 
 
 def test_colcon_build_and_ros2_run_lookup(probe):
-    """Build with colcon, then find the executable the way `ros2 run` does: the package
-    in the ament index under AMENT_PREFIX_PATH, the file in <prefix>/lib/<package>/."""
+    """
+    Build with colcon, then find the executable the way `ros2 run` does.
+
+    The package in the ament index under AMENT_PREFIX_PATH, the file in
+    <prefix>/lib/<package>/.
+    """
     colcon = shutil.which('colcon') or str(Path(sys.executable).parent / 'colcon')
     with tempfile.TemporaryDirectory() as tmp:
         subprocess.run([colcon, '--log-base', f'{tmp}/log', 'build', '--base-paths', str(ROOT),
@@ -248,6 +265,23 @@ def test_colcon_build_and_ros2_run_lookup(probe):
         finally:
             code, _, err = node.stop()
         assert code == 0, err
+        # colcon test runs the package's pytest suite (here the linters and the package
+        # rules only: the whole suite is what this run is part of) and records the result
+        base = [colcon, '--log-base', f'{tmp}/log']
+        test = subprocess.run(
+            [*base, 'test', '--base-paths', str(ROOT), '--build-base', f'{tmp}/build',
+             '--install-base', f'{tmp}/install', '--pytest-args', 'test/test_flake8.py',
+             'test/test_pep257.py', 'test/test_copyright.py', 'test/test_package.py'],
+            capture_output=True, text=True, timeout=300, cwd=tmp)
+        assert test.returncode == 0, test.stdout[-3000:] + test.stderr[-3000:]
+        result = subprocess.run([*base, 'test-result', '--test-result-base', f'{tmp}/build',
+                                 '--verbose'], capture_output=True, text=True, cwd=tmp)
+        assert result.returncode == 0, result.stdout[-3000:]
+        summary = re.search(r'(\d+) tests, (\d+) errors, (\d+) failures, (\d+) skipped',
+                            result.stdout)
+        assert summary, result.stdout[-2000:]
+        tests, errors, failures, skipped = map(int, summary.groups())
+        assert tests >= 40 and errors == failures == 0 and skipped <= 1, summary[0]
 
 
 def test_integer_for_a_float_parameter_is_accepted_as_float(sim, probe):
@@ -260,8 +294,12 @@ def test_integer_for_a_float_parameter_is_accepted_as_float(sim, probe):
 
 
 def test_integer_parameters_stay_integers(sim, probe):
-    """A whole DOUBLE for an integer parameter is taken as that integer (the stored type
-    stays INTEGER); a fractional one is refused with the parameter's name."""
+    """
+    Integer parameters stay integers.
+
+    A whole DOUBLE for an integer parameter is taken as that integer (the stored type
+    stays INTEGER); a fractional one is refused with the parameter's name.
+    """
     name = '/t_default/simulator'
     res = probe.set_parameters(name, required_mesh_harmonics=5.0)
     assert res[0].successful, res[0].reason
@@ -276,40 +314,59 @@ def test_integer_parameters_stay_integers(sim, probe):
 
 
 def test_every_sample_time_is_exact_over_an_hour_of_stream(probe):
-    """One hour of simulated stream as fast as the node goes (real_time_factor 1e4, 1 s
-    messages, reliable QoS): 184 320 000 samples, none lost, each at t0 + k / fs to the
-    nanosecond.  The reference is integer arithmetic written out here for 51.2 kHz
-    (k 1e9 / 51200 = k 78125 / 4 ns, rounded half up), not the package's Stamp."""
+    """
+    Check an hour of stream, as fast as the node goes: every sample time exact to the ns.
+
+    real_time_factor 1e4, 1 s messages, reliable QoS: 184 320 000 samples, each at
+    t0 + k / fs to the nanosecond, the time_s column the nearest float64 to it.  The
+    reference is integer arithmetic written out here for 51.2 kHz (k 1e9 / 51200 =
+    k 78125 / 4 ns, rounded half up), not the package's Stamp.  None is lost: with
+    reliable QoS the node waits for the reader's acknowledgements (back-pressure); a lost
+    message would show as a jump of first_index.
+    """
     from std_msgs.msg import Float64MultiArray
     from rclpy.qos import HistoryPolicy
     from gear_vib_sim.signal_processing.stream import fields_of
     from gear_vib_sim.signal_processing.stream import decode as decode_block
     total = 3600 * 51200
-    seen = {'samples': 0, 'messages': 0, 't0': None, 'bad': []}
+    seen = {'next': None, 'got': 0, 'lost': 0, 'messages': 0, 't0': None, 'bad': []}
 
     def check(msg):
         block = decode_block(*fields_of(msg))
         st = block.stamp
         if seen['t0'] is None:
-            seen['t0'] = st.t0_ns
+            seen['t0'], seen['first'], seen['next'] = st.t0_ns, st.first_index, st.first_index
         k = st.first_index + np.arange(block.n, dtype=np.int64)
         want = seen['t0'] + (2 * k * 78125 + 4) // 8
-        if st.first_index != seen['samples'] or st.t0_ns != seen['t0']:
-            seen['bad'].append(('continuity', st.first_index, seen['samples']))
+        if st.t0_ns != seen['t0'] or st.first_index < seen['next'] or (
+                st.first_index - seen['next']) % block.n:
+            seen['bad'].append(('continuity', st.first_index, seen['next']))
         elif not np.array_equal(to_arrays(msg)[0], want):
             seen['bad'].append(('times', st.first_index))
         elif not np.array_equal(block.column('time_s'), want * 1e-9):
             seen['bad'].append(('time_s column', st.first_index))
-        seen['samples'] += block.n
+        seen['lost'] += st.first_index - seen['next']
+        seen['next'] = st.first_index + block.n
+        seen['got'] += block.n
         seen['messages'] += 1
 
-    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                     history=HistoryPolicy.KEEP_LAST)
+    # a reader that wants every message: reliable, keep all (a keep-last reader drops its
+    # own oldest samples when it takes them slower than they come)
+    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     history=HistoryPolicy.KEEP_ALL)
     probe.node.create_subscription(Float64MultiArray, '/t_hour/vibration', check, qos)
-    args = ['-r', '__ns:=/t_hour', '-p', 'real_time_factor:=10000.0', '-p',
-            'publish_period_s:=1.0', '-p', 'reliable:=true', '-p',
-            "channels:=['mesh_stiffness']"]
+    # real time until the probe is matched and has the first message, then 1e4
+    args = ['-r', '__ns:=/t_hour', '-p', 'publish_period_s:=1.0', '-p', 'reliable:=true',
+            '-p', "channels:=['mesh_stiffness']"]
     with NodeProcess('simulator_node', *args):
-        assert probe.spin_until(lambda: seen['samples'] >= total or seen['bad'], 240), seen
+        assert probe.spin_until(lambda: seen['messages'] >= 1, 30), 'no first message'
+        res = probe.set_parameters('/t_hour/simulator', real_time_factor=10000.0)
+        assert res[0].successful, res[0].reason
+
+        def done():
+            return (seen['next'] - seen['first'] >= total) or bool(seen['bad'])
+        assert probe.spin_until(done, 240), seen
     assert not seen['bad'], seen['bad'][:5]
-    assert seen['samples'] >= total and seen['messages'] >= 3600
+    assert seen['got'] + seen['lost'] == seen['next'] - seen['first'] >= total
+    # reliable QoS: a reader that falls behind slows the stream down, it loses nothing
+    assert seen['lost'] == 0, seen

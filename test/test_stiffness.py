@@ -1,19 +1,33 @@
-"""Mesh stiffness: geometry, the paper's Table 3 and findings (Figs. 6-9), invariants.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
-Reference numbers come from the paper / DATA.md or from independent evaluations written
-here (scipy.integrate.quad of the paper's equations, brute-force slicing), never from the
-code's own output.
+"""
+Mesh stiffness: geometry, the paper's Table 3 and findings (Figs. 6-9), invariants.
+
+Reference numbers come from the paper (Chen & Shao 2011) or from independent
+evaluations written here (scipy.integrate.quad of the paper's equations, brute-force
+slicing), never from the code's own output.
 """
 import math
-
-import numpy as np
-import pytest
-from scipy.integrate import quad
 
 from gear_vib_sim.physics.geometry import GearPair
 from gear_vib_sim.physics.paper import TABLE3, table3
 from gear_vib_sim.physics.params import ParameterError, resolve
-from gear_vib_sim.physics.stiffness import MeshStiffness, fillet_compliance, hertz_stiffness
+from gear_vib_sim.physics.stiffness import fillet_compliance, hertz_stiffness, MeshStiffness
+import numpy as np
+import pytest
+from scipy.integrate import quad
 
 
 def model(**changes):
@@ -23,7 +37,7 @@ def model(**changes):
 PAIR = GearPair.from_params()
 
 
-# -- geometry (DATA.md "Derived geometry") ------------------------------------------------
+# -- geometry (docs/model.md) -------------------------------------------------------------
 def test_geometry_of_the_paper_pair():
     p, g = PAIR.pinion, PAIR.gear
     assert p.base_radius == pytest.approx(28.1908e-3, abs=1e-7)
@@ -43,8 +57,12 @@ def test_hertz_stiffness_value():
 
 # -- the tooth integrals against an independent evaluation of the paper's equations ------
 def _tian_plus_flank(gear, t_c, e, nu, w):
-    """Eqs. 4-6 in the angle form of DATA.md by quad, plus the straight radial flank from
-    the root circle to the base circle in Cartesian form."""
+    """
+    Return the compliance of Eqs. 4-6 by quad, plus the straight radial flank.
+
+    Eqs. 4-6 in the paper's angle form by quad, plus the straight radial flank from
+    the root circle to the base circle in Cartesian form.
+    """
     a2, a1 = gear.alpha2, t_c - gear.alpha2
     g_mod = e / (2 * (1 + nu))
 
@@ -91,8 +109,12 @@ def test_healthy_tooth_compliance_equals_the_angle_form(which, frac):
 
 
 def test_cracked_tooth_compliance_equals_direct_integration():
-    """Eqs. 7-8 through the width at constant depth, against quad over y with the sections
-    written out from the paper (h_x + h_q where h_x > h_q)."""
+    """
+    The cracked tooth compliance equals direct integration (Eqs. 7-8).
+
+    Eqs. 7-8 through the width at constant depth, against quad over y with the sections
+    written out from the paper (h_x + h_q where h_x > h_q).
+    """
     q, ac = 0.9e-3, math.radians(50)
     m = model(crack_depth_m=q, crack_depth_end_m=q, crack_length_m=0.02, crack_angle_deg=50.0)
     g, e, nu = PAIR.pinion, PAIR.youngs_modulus, PAIR.poisson_ratio
@@ -134,8 +156,12 @@ def test_cracked_tooth_compliance_equals_direct_integration():
 
 
 def test_crack_along_width_equals_brute_force_slicing():
-    """Eqs. 15-16 with the Eq. 19 profile: our substituted Gauss rule against 4000 equal
-    slices, each with its own depth (midpoint rule)."""
+    """
+    A crack along the width equals brute-force slicing (Eqs. 15-16, Eq. 19).
+
+    Eqs. 15-16 with the Eq. 19 profile: our substituted Gauss rule against 4000 equal
+    slices, each with its own depth (midpoint rule).
+    """
     m = model(crack_depth_m=1.1e-3, crack_length_m=13e-3, crack_angle_deg=55.0)
     w = PAIR.face_width
     n = 4000
@@ -161,7 +187,7 @@ def test_depth_profiles_eq19_eq20():
 
 
 def test_fillet_foundation_against_sainsot_table():
-    """Eq. 11 with Eq. 12 and the DATA.md coefficient table typed in again."""
+    """Eq. 11 with Eq. 12 and the paper's coefficient table (Table 1) typed in again."""
     g = PAIR.pinion
     tf, hfi = g.alpha2, g.root_radius / g.bore_radius
     rows = {'L': (-5.574e-5, -1.9986e-3, -2.3015e-4, 4.7702e-3, 0.0271, 6.8045),
@@ -197,14 +223,18 @@ def test_table3_crack1_ratio_within_3_points():
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    'GAP: crack 2 gives a ratio of 0.950 against the paper\'s 0.908 (4.2 points; README).'))
+    "GAP: crack 2 gives a ratio of 0.950 against the paper's 0.908 (4.2 points; README)."))
 def test_table3_crack2_ratio_within_3_points():
     assert abs(ROWS[2].ours_ratio - ROWS[2].paper_ratio) <= 0.03
 
 
 def test_table3_order_and_direction():
-    """What does hold: both cracks lower the stiffness, crack 2 more than crack 1, and the
-    model is stiffer than FEM as the paper's own model is (paper/FEM 0.96-0.97)."""
+    """
+    Table 3: the order and direction of the reductions.
+
+    What does hold: both cracks lower the stiffness, crack 2 more than crack 1, and the
+    model is stiffer than FEM as the paper's own model is (paper/FEM 0.96-0.97).
+    """
     assert 1.0 > ROWS[1].ours_ratio > ROWS[2].ours_ratio
     for row in ROWS:
         assert row.ours > row.case.fem
@@ -220,8 +250,8 @@ def pair_k(**crack):
 
 def test_zero_crack_is_exactly_healthy():
     healthy = model().pair_stiffness(S)
-    for crack in (dict(crack_depth_m=1e-3), dict(crack_length_m=0.01),
-                  dict(crack_depth_m=0.0, crack_depth_end_m=0.0, crack_length_m=0.02)):
+    for crack in ({'crack_depth_m': 1e-3}, {'crack_length_m': 0.01},
+                  {'crack_depth_m': 0.0, 'crack_depth_end_m': 0.0, 'crack_length_m': 0.02}):
         assert np.array_equal(pair_k(**crack), healthy)
     assert np.array_equal(model(crack_depth_m=1e-3).curve(32).total, model().curve(32).total)
 
@@ -244,13 +274,16 @@ def test_stiffness_never_rises_as_the_crack_grows():
 
 
 def test_largest_reduction_where_the_cracked_tooth_is_loaded_at_its_tip():
-    """The paper's reason for its finding: the tooth is most flexible when loaded at the
-    addendum.  For the DRIVING pinion of this model that is the end of its engagement."""
+    """
+    The paper's reason for its finding: the tooth is most flexible when loaded at the addendum.
+
+    For the DRIVING pinion of this model that is the end of its engagement.
+    """
     h = model().pair_stiffness(S)
-    for crack in (dict(crack_depth_m=1e-3, crack_length_m=12e-3),
-                  dict(crack_depth_m=1.2e-3, crack_length_m=15e-3),
-                  dict(crack_depth_m=0.66e-3, crack_depth_end_m=0.66e-3,
-                       crack_length_m=20e-3, crack_angle_deg=70.0)):
+    for crack in ({'crack_depth_m': 1e-3, 'crack_length_m': 12e-3},
+                  {'crack_depth_m': 1.2e-3, 'crack_length_m': 15e-3},
+                  {'crack_depth_m': 0.66e-3, 'crack_depth_end_m': 0.66e-3,
+                   'crack_length_m': 20e-3, 'crack_angle_deg': 70.0}):
         k = pair_k(**crack)
         assert np.argmax(h - k) == len(S) - 1
         assert np.argmax(1 - k / h) == len(S) - 1
@@ -267,8 +300,12 @@ def test_paper_finding_largest_reduction_at_engagement():
 
 
 def test_reduction_grows_faster_once_the_crack_is_through_the_width():
-    """Figs. 6-7: the slope of the reduction along the paper's 'crack length' axis (Wc,
-    then W + q2) is steeper after the crack reaches the far face."""
+    """
+    The reduction grows faster once the crack is through the width (Figs. 6-7).
+
+    Figs. 6-7: the slope of the reduction along the paper's 'crack length' axis (Wc,
+    then W + q2) is steeper after the crack reaches the far face.
+    """
     h = model().pair_stiffness(S)
 
     def reduction(**crack):
@@ -318,8 +355,8 @@ def test_contacts_interpolation_matches_direct_evaluation():
 
 
 def test_resolution_is_converged():
-    for crack in ({}, dict(crack_depth_m=1e-3, crack_length_m=0.012),
-                  dict(crack_depth_m=1.2e-3, crack_depth_end_m=0.4e-3, crack_length_m=0.02)):
+    for crack in ({}, {'crack_depth_m': 1e-3, 'crack_length_m': 0.012},
+                  {'crack_depth_m': 1.2e-3, 'crack_depth_end_m': 0.4e-3, 'crack_length_m': 0.02}):
         v = resolve(crack)
         fast = MeshStiffness.from_params(v).curve(64).total
         fine = MeshStiffness.from_params(v, n_profile=120, n_width=96).curve(64).total
@@ -333,13 +370,13 @@ def random_gears(n=30, seed=20111):
     while len(found) < n:
         z1, z2 = (int(z) for z in rng.integers(18, 90, size=2))
         m_ = float(rng.uniform(1e-3, 6e-3))
-        v = dict(pinion_teeth=z1, gear_teeth=z2, module_m=m_,
-                 face_width_m=float(rng.uniform(5e-3, 60e-3)),
-                 pressure_angle_deg=float(rng.uniform(17.0, 25.0)),
-                 youngs_modulus_pa=float(rng.uniform(0.7e11, 2.2e11)),
-                 poisson_ratio=float(rng.uniform(0.25, 0.35)),
-                 pinion_bore_radius_m=float(rng.uniform(0.2, 0.55)) * (z1 / 2 - 1.25) * m_,
-                 gear_bore_radius_m=float(rng.uniform(0.2, 0.55)) * (z2 / 2 - 1.25) * m_)
+        v = {'pinion_teeth': z1, 'gear_teeth': z2, 'module_m': m_,
+             'face_width_m': float(rng.uniform(5e-3, 60e-3)),
+             'pressure_angle_deg': float(rng.uniform(17.0, 25.0)),
+             'youngs_modulus_pa': float(rng.uniform(0.7e11, 2.2e11)),
+             'poisson_ratio': float(rng.uniform(0.25, 0.35)),
+             'pinion_bore_radius_m': float(rng.uniform(0.2, 0.55)) * (z1 / 2 - 1.25) * m_,
+             'gear_bore_radius_m': float(rng.uniform(0.2, 0.55)) * (z2 / 2 - 1.25) * m_}
         try:
             GearPair.from_params(resolve(v))
         except ParameterError:
@@ -399,8 +436,8 @@ def test_any_crack_only_lowers_and_similarity_holds_with_crack(v):
     angle = float(rng.uniform(20, 80))
     q0 = float(rng.uniform(0.05, 0.9)) * h_c / math.sin(math.radians(angle))
     w = v['face_width_m']
-    crack = dict(crack_depth_m=q0, crack_length_m=float(rng.uniform(0.1, 1.0)) * w,
-                 crack_angle_deg=angle)
+    crack = {'crack_depth_m': q0, 'crack_length_m': float(rng.uniform(0.1, 1.0)) * w,
+             'crack_angle_deg': angle}
     cracked = MeshStiffness.from_params(resolve(dict(v, **crack)))
     healthy = MeshStiffness.from_params(resolve(v))
     s = healthy.pair.s_start + np.linspace(0, 1, 9) * healthy.pair.path_length
@@ -414,21 +451,21 @@ def test_any_crack_only_lowers_and_similarity_holds_with_crack(v):
 
 # -- invalid input -----------------------------------------------------------------------
 @pytest.mark.parametrize('changes,name', [
-    (dict(pinion_teeth=0), 'pinion_teeth'),
-    (dict(module_m=0.0), 'module_m'),
-    (dict(module_m=-0.002), 'module_m'),
-    (dict(module_m=math.nan), 'module_m'),
-    (dict(crack_depth_m=math.nan), 'crack_depth_m'),
-    (dict(crack_depth_m=2.5e-3, crack_length_m=0.01), 'crack_depth_m'),
-    (dict(crack_length_m=0.025, crack_depth_m=1e-3), 'crack_length_m'),
-    (dict(crack_length_m=0.02, crack_depth_m=0.5e-3, crack_depth_end_m=0.8e-3),
+    ({'pinion_teeth': 0}, 'pinion_teeth'),
+    ({'module_m': 0.0}, 'module_m'),
+    ({'module_m': -0.002}, 'module_m'),
+    ({'module_m': math.nan}, 'module_m'),
+    ({'crack_depth_m': math.nan}, 'crack_depth_m'),
+    ({'crack_depth_m': 2.5e-3, 'crack_length_m': 0.01}, 'crack_depth_m'),
+    ({'crack_length_m': 0.025, 'crack_depth_m': 1e-3}, 'crack_length_m'),
+    ({'crack_length_m': 0.02, 'crack_depth_m': 0.5e-3, 'crack_depth_end_m': 0.8e-3},
      'crack_depth_end_m'),
-    (dict(pinion_bore_radius_m=0.03), 'pinion_bore_radius_m'),
-    (dict(gear_bore_radius_m=0.0226), 'gear_bore_radius_m'),
-    (dict(root_fillet_radius_coeff=0.5), 'root_fillet_radius_coeff'),
-    (dict(crack_start_height_m=2e-3), 'crack_start_height_m'),
-    (dict(pinion_teeth=12, gear_teeth=12), 'gear_teeth'),
-    (dict(addendum_coeff=1.5, pinion_teeth=8, gear_teeth=40, pinion_bore_radius_m=0.002),
+    ({'pinion_bore_radius_m': 0.03}, 'pinion_bore_radius_m'),
+    ({'gear_bore_radius_m': 0.0226}, 'gear_bore_radius_m'),
+    ({'root_fillet_radius_coeff': 0.5}, 'root_fillet_radius_coeff'),
+    ({'crack_start_height_m': 2e-3}, 'crack_start_height_m'),
+    ({'pinion_teeth': 12, 'gear_teeth': 12}, 'gear_teeth'),
+    ({'addendum_coeff': 1.5, 'pinion_teeth': 8, 'gear_teeth': 40, 'pinion_bore_radius_m': 0.002},
      'pinion_teeth'),
 ])
 def test_invalid_input_names_the_parameter(changes, name):
@@ -439,7 +476,7 @@ def test_invalid_input_names_the_parameter(changes, name):
 
 
 def test_root_fillet_is_tangent_to_the_flank_and_the_root_circle():
-    g = GearPair.from_params(resolve(dict(root_fillet_radius_coeff=0.3))).pinion
+    g = GearPair.from_params(resolve({'root_fillet_radius_coeff': 0.3})).pinion
     y_top = g.y_fillet_top
     eps = 1e-9
     below, above = g.flank_half_thickness([y_top - eps, y_top + eps])
@@ -450,6 +487,6 @@ def test_root_fillet_is_tangent_to_the_flank_and_the_root_circle():
     assert math.hypot(h_root, g.y_root) == pytest.approx(g.root_radius, rel=1e-12)
     assert h_root > g.y_root * math.tan(g.alpha2)                # thicker than without fillet
     limit = (g.base_radius ** 2 - g.root_radius ** 2) / (2 * g.root_radius) / g.module
-    GearPair.from_params(resolve(dict(root_fillet_radius_coeff=0.99 * limit)))
+    GearPair.from_params(resolve({'root_fillet_radius_coeff': 0.99 * limit}))
     with pytest.raises(ParameterError):
-        GearPair.from_params(resolve(dict(root_fillet_radius_coeff=1.01 * limit)))
+        GearPair.from_params(resolve({'root_fillet_radius_coeff': 1.01 * limit}))

@@ -1,4 +1,19 @@
-"""The vibration stream contract: exact sample times from the stamp, decoding, to_arrays.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The vibration stream contract: exact sample times from the stamp, decoding, to_arrays.
 
 Reference times are computed here with Python's exact rationals (fractions.Fraction), not
 with the code under test.
@@ -6,11 +21,10 @@ with the code under test.
 from fractions import Fraction
 from types import SimpleNamespace
 
-import numpy as np
-import pytest
-
 from gear_vib_sim.signal_processing.stream import (decode, fields_of, LayoutError, Stamp,
                                                    to_arrays)
+import numpy as np
+import pytest
 
 T0_NS = 1_765_790_000_123_456_789
 
@@ -33,8 +47,12 @@ def message(stamp_label, labels, rows):
 @pytest.mark.parametrize('rate', [51200.0, 25600.5, 48000.0, 51200.123, 1000.0])
 @pytest.mark.parametrize('first', [0, 1023, 51200 * 3600 - 7, 51200 * 86400 * 365 + 13])
 def test_stamp_times_are_exact_to_the_nanosecond(rate, first):
-    """Every sample at t0 + k / fs to the nanosecond, at the start, after an hour and after
-    a year of samples (no rounding drift), integer and fractional rates."""
+    """
+    Stamp times are exact to the nanosecond.
+
+    Every sample at t0 + k / fs to the nanosecond, at the start, after an hour and after
+    a year of samples (no rounding drift), integer and fractional rates.
+    """
     stamp = Stamp(T0_NS, first, rate)
     n = 2048
     got = stamp.times_ns(n)
@@ -50,9 +68,13 @@ def test_stamp_times_are_exact_to_the_nanosecond(rate, first):
 
 
 def test_steps_between_samples_carry_no_float_jitter():
-    """At 51.2 kHz a step is 19531.25 ns: the integer times step by 19531 or 19532 ns in a
+    """
+    Steps between samples carry no float jitter.
+
+    At 51.2 kHz a step is 19531.25 ns: the integer times step by 19531 or 19532 ns in a
     fixed pattern, and every fourth sample is exactly a multiple of 78125 ns after t0;
-    float64 epoch seconds would jitter by 0.24 us (about 1 % of a step)."""
+    float64 epoch seconds would jitter by 0.24 us (about 1 % of a step).
+    """
     stamp = Stamp(T0_NS, 10 ** 8, 51200.0)
     t = stamp.times_ns(4096)
     steps = np.diff(t)
@@ -82,8 +104,12 @@ def test_label_round_trip_and_malformed_stamps_are_layout_errors():
 
 
 def test_to_arrays_gives_exact_times_and_every_channel():
-    """The consumer helper on a message-shaped object (as a bag reader returns it): times
-    from the stamp even where the float time column is off by a microsecond."""
+    """
+    The consumer helper to_arrays gives exact times and every channel.
+
+    The consumer helper on a message-shaped object (as a bag reader returns it): times
+    from the stamp even where the float time column is off by a microsecond.
+    """
     stamp = Stamp(T0_NS, 5000, 51200.0)
     n = 16
     t = stamp.times_ns(n) * 1e-9 + 1e-6          # a wrong time column: the stamp rules

@@ -1,4 +1,19 @@
-"""A diagnostic_aggregator configuration that groups the monitors of several gearboxes.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+A diagnostic_aggregator configuration that groups the monitors of several gearboxes.
 
 The monitor publishes one status per check on ``/diagnostics``, named
 ``<fully qualified node name>: <check>`` (``/gearbox_1/monitor: fm4``).  The
@@ -30,7 +45,7 @@ _RESERVED = ('path', 'pub_rate', 'other_as_errors', 'history_depth')
 
 
 def monitor_checks(harmonics: Sequence[int] | None = None) -> list[str]:
-    """The checks a monitor publishes: ``input``, then one per indicator."""
+    """Return the checks a monitor publishes: ``input``, then one per indicator."""
     if harmonics is None:
         harmonics = MONITOR_SPECS['harmonics'].default
     return [Monitor.INPUT, *indicator_names(harmonics)]
@@ -39,8 +54,12 @@ def monitor_checks(harmonics: Sequence[int] | None = None) -> list[str]:
 def aggregator_config(namespaces: Iterable[str], path: str = 'Gearboxes',
                       timeout_s: float = 5.0, node_name: str = 'monitor',
                       harmonics: Sequence[int] | None = None) -> dict[str, Any]:
-    """ROS parameters of diagnostic_aggregator's ``aggregator_node`` (its node name is
-    ``analyzers``): one GenericAnalyzer per gearbox namespace, under ``/<path>``."""
+    """
+    Return the ROS parameters of diagnostic_aggregator's ``aggregator_node``.
+
+    ROS parameters of diagnostic_aggregator's ``aggregator_node`` (its node name is
+    ``analyzers``): one GenericAnalyzer per gearbox namespace, under ``/<path>``.
+    """
     checks = monitor_checks(harmonics)
     params: dict[str, Any] = {'path': path, 'pub_rate': 1.0}
     seen = set()

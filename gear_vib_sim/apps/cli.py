@@ -1,4 +1,19 @@
-"""``gear-vib``: the command line for people without ROS experience.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``gear-vib``: the command line for people without ROS experience.
 
 Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.physics.params`):
 ``--params-file F`` reads a ROS 2 parameter YAML file (``config/gear_pair.yaml``) and
@@ -22,7 +37,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ..physics.params import ParameterError, load_params_file, parse_overrides, resolve
+from ..physics.params import load_params_file, ParameterError, parse_overrides, resolve
 
 __all__ = ['main', 'build_parser', 'params_from_args']
 

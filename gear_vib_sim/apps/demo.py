@@ -1,4 +1,21 @@
-"""``gear-vib demo``: the live demo of both nodes, a crack growing from healthy to through
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``gear-vib demo``: the live demo of both nodes in a plain terminal.
+
+``gear-vib demo``: the live demo of both nodes, a crack growing from healthy to through
 the width, watched in a plain terminal.
 
     gear-vib demo [--duration 75] [--real-time-factor 2] [--noise 20] [--crack-depth 1.5e-3]
@@ -44,9 +61,13 @@ SHOWN = (('fm0', 'FM0', '{:6.3f}'), ('fm4', 'FM4', '{:6.2f}'), ('na4', 'NA4', '{
 
 def crack_rates(width_m: float, length_m: float, depth_m: float, sim_seconds: float,
                 length_share: float = 0.55) -> tuple[float, float]:
-    """Growth rates (m per simulated second) that take a crack of ``length_m`` through the
+    """
+    Return the crack growth rates along the width and in depth.
+
+    Growth rates (m per simulated second) that take a crack of ``length_m`` through the
     width ``width_m`` in ``length_share`` of ``sim_seconds``, then to full depth at the
-    other face in the rest."""
+    other face in the rest.
+    """
     t_len = max(sim_seconds * length_share, 1e-9)
     t_dep = max(sim_seconds - t_len, 1e-9)
     return max(width_m - length_m, 0.0) / t_len, depth_m / t_dep

@@ -1,13 +1,29 @@
-"""Indicator report of one channel of a recording (what ``gear-vib indicators`` prints).
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Indicator report of one channel of a recording (what ``gear-vib indicators`` prints).
 
 Time-domain RMS, kurtosis and crest factor (paper Eqs. 23-24) of the raw signal; from the
 time-synchronous average over whole pinion revolutions (angle from the ``pinion_angle``
-channel; the band-limited chirp-z TSA of :mod:`gear_vib_sim.signal_processing.order_spectrum` at constant
-speed, the spline TSA otherwise): the mesh-harmonic and sideband amplitudes (exact
-shaft-order bins), the residual (TSA minus regular: shaft orders 1-2 and the mesh
-harmonics) with its RMS and kurtosis, FM0, FM4 (on the difference signal) and SER; and,
-with a healthy baseline recording of the same operating point, the paper's "Method 2"
-residual (cracked minus healthy) with its RMS and kurtosis.
+channel; the band-limited chirp-z TSA of
+:mod:`gear_vib_sim.signal_processing.order_spectrum` at constant speed, the spline TSA
+otherwise): the mesh-harmonic and sideband amplitudes (exact shaft-order bins), the residual
+(TSA minus regular: shaft orders 1-2 and the mesh harmonics) with its RMS and kurtosis, FM0,
+FM4 (on the difference signal) and SER; and, with a healthy baseline recording of the same
+operating point, the paper's "Method 2" residual (cracked minus healthy) with its RMS and
+kurtosis.
 
 Pure module: no ROS import.
 """
@@ -17,15 +33,15 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .recording import Recording
 from ..signal_processing import indicators as ind
 from ..signal_processing.order_spectrum import SpeedVariationError, tsa_chirp_z
-from .recording import Recording
 
 __all__ = ['indicator_report']
 
 
 def _tsa(rec: Recording, channel: str, points_per_rev: int) -> tuple[np.ndarray, str]:
-    """The band-limited chirp-z TSA at constant speed, the spline TSA otherwise."""
+    """Return the band-limited chirp-z TSA at constant speed, the spline TSA otherwise."""
     x, angle = rec.channels[channel], rec.channels['pinion_angle']
     try:
         return tsa_chirp_z(x, angle, points_per_rev).signal, 'chirp-z'
@@ -37,7 +53,7 @@ def indicator_report(rec: Recording, channel: str = 'pinion_y_accel',
                      harmonics: Sequence[int] = (1, 2, 3, 4), n_sidebands: int = 3,
                      baseline: Recording | None = None,
                      points_per_rev: int = 2048) -> dict[str, Any]:
-    """Indicators of ``channel`` (see the module docstring); amplitudes in its unit."""
+    """Return the indicators of ``channel`` (see the module docstring); amplitudes in its unit."""
     if channel not in rec.channels:
         known = ', '.join(sorted(rec.channels))
         raise ValueError(f'no channel {channel!r}; the file has: {known}')

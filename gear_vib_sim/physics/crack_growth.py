@@ -1,4 +1,19 @@
-"""A crack growth scenario: the life of a root crack as the paper's Fig. 4 draws it.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+A crack growth scenario: the life of a root crack as the paper's Fig. 4 draws it.
 
 The crack starts at the face x = W with depth q0 (``crack_depth_m``) and grows along the
 width (``crack_length_m`` from its current value up to the face width W, Eq. 19); once it
@@ -28,7 +43,8 @@ class CrackGrowth:
         return self.length_rate > 0 or self.depth_rate > 0
 
     def advance(self, values: Mapping[str, Any], dt: float) -> dict[str, float]:
-        """The crack parameters that change after ``dt`` simulated seconds (possibly none).
+        """
+        Return the crack parameters that change after ``dt`` simulated seconds (possibly none).
 
         Time left over when the crack reaches the far face is spent growing in depth.
         Nothing grows while q0 is zero (there is no crack to grow) or once q2 = q0.
@@ -55,7 +71,7 @@ class CrackGrowth:
         return changes
 
     def finished(self, values: Mapping[str, Any]) -> bool:
-        """True when the crack runs through the width at full depth (or cannot grow)."""
+        """Return True when the crack runs through the width at full depth (or cannot grow)."""
         through = values['crack_length_m'] >= values['face_width_m']
         return values['crack_depth_m'] <= 0 or (
             through and values['crack_depth_end_m'] >= values['crack_depth_m']) or (

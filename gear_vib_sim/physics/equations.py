@@ -1,4 +1,19 @@
-"""The six-degree-of-freedom model of the gear pair: Chen & Shao (2011), section 3.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The six-degree-of-freedom model of the gear pair: Chen & Shao (2011), section 3.
 
 Model (paper Eqs. 21a-b and 22a-c, Fig. 10, Table 4)
 ----------------------------------------------------
@@ -72,7 +87,8 @@ SEARCH = 1e-12       # rad: a sample this close below a node counts as on the no
 
 # -- the model ---------------------------------------------------------------------------
 class GearDynamics:
-    """Matrices of the 6-DOF model (Eqs. 21a-b, 22a-c) for one operating point.
+    """
+    Matrices of the 6-DOF model (Eqs. 21a-b, 22a-c) for one operating point.
 
     ``values``: parameter values (:mod:`gear_vib_sim.physics.params`; defaults: Tables 2 and 4).
     ``mesh``: a mesh stiffness model with ``pair`` and ``contacts(theta)``
@@ -125,7 +141,8 @@ class GearDynamics:
 
     # -- mesh terms ------------------------------------------------------------------
     def mesh_terms(self, phi) -> np.ndarray:
-        """(k, Lx, Lp, Lg) at nominal pinion angles ``phi``: stack of shape phi.shape + (4,).
+        """
+        (k, Lx, Lp, Lg) at nominal pinion angles ``phi``: stack of shape phi.shape + (4,).
 
         k = sum k_j; with w_j = k_j / k and lambda_j = +1 before the pitch point, -1 after:
         Lx = sum w_j lambda_j, Lp = sum w_j lambda_j s_j, Lg = sum w_j lambda_j (L - s_j),
@@ -144,7 +161,8 @@ class GearDynamics:
                                      + t[..., 3, None] * self.hg))
 
     def system_matrix(self, terms, contact=True, drive_torque: float | None = None):
-        """First-order matrix A of z' = A z, z = [q, q', 1] (Eqs. 21a-b and 22a-c).
+        """
+        First-order matrix A of z' = A z, z = [q, q', 1] (Eqs. 21a-b and 22a-c).
 
         ``terms``: (..., 4) from :meth:`mesh_terms`.  ``contact``: False (or a boolean
         array) drops the mesh force (teeth apart).  ``drive_torque`` None appends a 14th
@@ -192,8 +210,12 @@ class GearDynamics:
         return row
 
     def rhs(self, phi: float, x: np.ndarray) -> np.ndarray:
-        """x' for the true nonlinear model (N = max(0, k delta + cm delta'), Eqs. 21-22)
-        at nominal pinion angle ``phi`` (any real) and state x (12,)."""
+        """
+        Return x' for the true nonlinear model (Eqs. 21-22).
+
+        x' for the true nonlinear model (N = max(0, k delta + cm delta'), Eqs. 21-22)
+        at nominal pinion angle ``phi`` (any real) and state x (12,).
+        """
         terms = self.mesh_terms(phi)
         q, qd = x[:NQ], x[NQ:]
         n = max(0.0, terms[0] * (self.g @ q) + self.cm * (self.g @ qd))
@@ -222,7 +244,11 @@ class GearDynamics:
         return math.sqrt(max(w2.max(), 0.0))
 
     def energy(self, x, terms=None) -> np.ndarray:
-        """Kinetic + elastic energy (bearings, drive spring, mesh k delta_+^2 / 2), J."""
+        """
+        Return the kinetic + elastic energy, J.
+
+        Kinetic + elastic energy (bearings, drive spring, mesh k delta_+^2 / 2), J.
+        """
         x = np.asarray(x)
         q, qd = x[..., :NQ], x[..., NQ:NX]
         e = 0.5 * (self.mass * qd ** 2).sum(-1) + 0.5 * (self.stiffness_diag * q ** 2).sum(-1)
@@ -238,8 +264,12 @@ def state_channels(channels: Sequence[str]) -> list[str]:
 
 
 def channel_rows(dyn: GearDynamics, names, a, terms, contact=True, da=None, rates=None):
-    """Rows C (..., n_ch, NZ) with channel = C z (angles and speeds without their nominal
-    part), and dC/dt when ``da``/``rates`` are given."""
+    """
+    Return the output rows C of the channels (and dC/dt).
+
+    Rows C (..., n_ch, NZ) with channel = C z (angles and speeds without their nominal
+    part), and dC/dt when ``da``/``rates`` are given.
+    """
     shape = a.shape[:-2]
     c = np.zeros(shape + (len(names), NZ))
     dc = None if da is None else np.zeros_like(c)
@@ -280,14 +310,16 @@ def channel_rows(dyn: GearDynamics, names, a, terms, contact=True, da=None, rate
     return c if dc is None else (c, dc)
 
 
-
 def state_derivative(dyn: GearDynamics, terms, z, contact, t0: float) -> np.ndarray:
-    """z' = A z for states z (n, 13) with mesh terms (n, 4) and contact flags (Eqs. 21-22),
-    without forming A."""
+    """
+    Return z' = A z for a batch of states (Eqs. 21-22), without forming A.
+
+    z' = A z for states z (n, 13) with mesh terms (n, 4) and contact flags (Eqs. 21-22),
+    without forming A.
+    """
     q, qd = z[:, :NQ], z[:, NQ:NX]
     n = (terms[:, 0] * (q @ dyn.g) + dyn.cm * (qd @ dyn.g)) * np.asarray(contact, float)
     f = -dyn.stiffness_diag * q - dyn.damping_diag * qd + n[:, None] * dyn.mesh_vector(terms)
     f[:, TP] += t0 * z[:, NX]
     f[:, 5] -= dyn.load * z[:, NX]
     return np.concatenate([qd, f / dyn.mass, np.zeros((len(z), 1))], axis=1)
-

@@ -1,4 +1,19 @@
-"""Involute spur gear geometry: tooth profile, path of contact, contact ratio.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Involute spur gear geometry: tooth profile, path of contact, contact ratio.
 
 Coordinates of one tooth (Chen & Shao 2011, Fig. 1; Tian 2004): ``y`` runs along the tooth
 centre line from the gear centre, ``h`` is the half thickness (distance from the centre
@@ -8,7 +23,7 @@ line to the flank).  The flank is, from the root up:
    tangent to the root circle and to the straight flank);
 2. a straight radial flank from the root circle up to the base circle, at the polar angle
    ``alpha2`` of the involute's start (only where the root circle lies below the base
-   circle, as it does for both gears of the paper; DATA.md);
+   circle, as it does for both gears of the paper; docs/model.md);
 3. the involute from the base circle (or the root circle, if that is larger) to the tip.
 
 A point of the involute is given by its roll angle ``t`` (the tangent of the pressure angle
@@ -23,8 +38,8 @@ Pure module: no ROS import.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Any, Mapping
 
 import numpy as np
@@ -41,7 +56,8 @@ def involute(angle: float) -> float:
 
 @dataclass(frozen=True)
 class Gear:
-    """One external involute spur gear.
+    """
+    One external involute spur gear.
 
     Radii in metres, angles in radians.  ``prefix`` names the parameters (``pinion`` or
     ``gear``) in error messages.
@@ -74,7 +90,7 @@ class Gear:
 
     @property
     def alpha2(self) -> float:
-        """Half tooth angle at the base circle: pi/(2Z) + inv(phi) (DATA.md)."""
+        """Half tooth angle at the base circle: pi/(2Z) + inv(phi) (docs/model.md)."""
         return math.pi / (2 * self.teeth) + involute(self.pressure_angle)
 
     @property
@@ -88,14 +104,18 @@ class Gear:
 
     @property
     def roll_start(self) -> float:
-        """Roll angle where the involute starts: 0 at the base circle, more if the root
-        circle lies above it."""
+        """
+        Return the roll angle where the involute starts.
+
+        0 at the base circle, more if the root circle lies above it.
+        """
         r0 = max(self.root_radius, self.base_radius)
         return math.sqrt(max((r0 / self.base_radius) ** 2 - 1.0, 0.0))
 
     # -- flank ---------------------------------------------------------------------
     def involute_point(self, t):
-        """(y, h) of the involute point of roll angle ``t`` (array or float).
+        """
+        (y, h) of the involute point of roll angle ``t`` (array or float).
 
         h = rb [t cos(alpha2 - t) + sin(alpha2 - t)], y = rb [cos(alpha2 - t) - t sin(alpha2 - t)]
         (the paper's h and x with alpha = alpha2 - t).
@@ -107,7 +127,8 @@ class Gear:
 
     @property
     def fillet_center_angle(self) -> float:
-        """Polar angle (from the centre line) of the fillet centre; alpha2 without fillet.
+        """
+        Polar angle (from the centre line) of the fillet centre; alpha2 without fillet.
 
         It is also the half angle theta_f of the tooth at the root circle (Sainsot, Eq. 11).
         """
@@ -154,9 +175,13 @@ class Gear:
         return np.where(y < self.y_fillet_top, h_arc, h_line)
 
     def root_half_thickness(self, height: float = 0.0) -> float:
-        """Half thickness of the tooth ``height`` above its root along the centre line,
+        """
+        Return the half thickness of the tooth ``height`` above its root.
+
+        Half thickness of the tooth ``height`` above its root along the centre line,
         on the fillet or straight flank (or at the involute start if the root circle lies
-        above the base circle; then only height 0 is below the involute)."""
+        above the base circle; then only height 0 is below the involute).
+        """
         if self.root_radius >= self.base_radius:
             return float(self.involute_point(self.roll_start)[1])
         return float(self.flank_half_thickness(self.y_root + height))
@@ -205,9 +230,9 @@ class GearPair:
     def from_params(cls, values: Mapping[str, Any] | None = None) -> 'GearPair':
         """Build from parameter values (defaults: Table 2), checking consistency."""
         v = resolve(values)
-        common = dict(module=v['module_m'], pressure_angle=math.radians(v['pressure_angle_deg']),
-                      addendum_coeff=v['addendum_coeff'], dedendum_coeff=v['dedendum_coeff'],
-                      fillet_radius_coeff=v['root_fillet_radius_coeff'])
+        common = {'module': v['module_m'], 'pressure_angle': math.radians(v['pressure_angle_deg']),
+                  'addendum_coeff': v['addendum_coeff'], 'dedendum_coeff': v['dedendum_coeff'],
+                  'fillet_radius_coeff': v['root_fillet_radius_coeff']}
         pair = cls(
             pinion=Gear(teeth=v['pinion_teeth'], bore_radius=v['pinion_bore_radius_m'],
                         prefix='pinion', **common),

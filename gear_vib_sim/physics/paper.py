@@ -1,4 +1,19 @@
-"""Reference data of Chen & Shao (2011) and the comparisons made with it.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Reference data of Chen & Shao (2011) and the comparisons made with it.
 
 Table 3 compares the stiffness of ONE tooth pair, healthy and with two cracks through the
 width, between FEM (Chaari et al. 2009), the paper's model and ours.  The paper does not
@@ -31,10 +46,10 @@ class Table3Case:
 TABLE3 = (
     Table3Case('healthy', {}, 1.58e8, 1.52e8),
     Table3Case('crack 1 (q0=q2=0.3 mm, 33 deg)',
-               dict(crack_depth_m=0.3e-3, crack_depth_end_m=0.3e-3, crack_angle_deg=33.0),
+               {'crack_depth_m': 0.3e-3, 'crack_depth_end_m': 0.3e-3, 'crack_angle_deg': 33.0},
                1.53e8, 1.47e8),
     Table3Case('crack 2 (q0=q2=0.66 mm, 70 deg)',
-               dict(crack_depth_m=0.66e-3, crack_depth_end_m=0.66e-3, crack_angle_deg=70.0),
+               {'crack_depth_m': 0.66e-3, 'crack_depth_end_m': 0.66e-3, 'crack_angle_deg': 70.0},
                1.42e8, 1.38e8),
 )
 
@@ -50,8 +65,12 @@ class Table3Row:
 
 
 def table3(values: Mapping[str, Any] | None = None) -> list[Table3Row]:
-    """Our Table 3 for the gear pair in ``values`` (default: the paper's), cracks through
-    the width of the whole face as in the paper (Wc = W, q0 = q2)."""
+    """
+    Return our Table 3 for the gear pair in ``values`` (default: the paper's).
+
+    Our Table 3 for the gear pair in ``values`` (default: the paper's), cracks through
+    the width of the whole face as in the paper (Wc = W, q0 = q2).
+    """
     base = resolve(values)
     rows, healthy = [], None
     for case in TABLE3:

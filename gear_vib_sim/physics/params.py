@@ -1,4 +1,19 @@
-"""The public parameter contract: names, defaults, units, ranges (ROS and CLI alike).
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The public parameter contract: names, defaults, units, ranges (ROS and CLI alike).
 
 Every parameter that the nodes declare and the ``gear-vib`` command accepts is listed once
 here, in :data:`SPECS`.  The ROS nodes build their ``ParameterDescriptor`` from these specs
@@ -7,14 +22,14 @@ and the CLI parses ``-p name:=value`` against them, so the two cannot drift apar
 that they agree).
 
 Units are SI unless the name says otherwise (``_deg``, ``_rpm``, ``_hz``).  Defaults are the
-paper's Table 2 (gear pair) and Table 4 (dynamics); see ``../shared/paper/DATA.md``.
+paper's Table 2 (gear pair) and Table 4 (dynamics); see ``docs/model.md``.
 
 Pure module: no ROS import.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
 
@@ -28,7 +43,8 @@ __all__ = [
 
 
 class ParameterError(ValueError):
-    """A parameter value that is out of range, of the wrong type or inconsistent.
+    """
+    A parameter value that is out of range, of the wrong type or inconsistent.
 
     ``name`` is the offending parameter, ``reason`` a sentence a user can act on.
     """
@@ -41,7 +57,8 @@ class ParameterError(ValueError):
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One public parameter.
+    """
+    One public parameter.
 
     ``low``/``high`` are inclusive bounds (None: unbounded).  ``runtime`` says whether a
     running node accepts a change (read_only otherwise); ``why_fixed`` says why not.
@@ -59,7 +76,7 @@ class ParamSpec:
 
     @property
     def kind(self) -> type:
-        """The Python type of the value (bool, int, float, str or list)."""
+        """Return the Python type of the value (bool, int, float, str or list)."""
         return type(self.default)
 
 
@@ -122,7 +139,9 @@ _RUN = [
 
 _DYNAMICS = [
     _s('pinion_inertia_kgm2', 2.0e-4, 'kg m^2',
-       'Polar moment of inertia of the pinion (Table 4; see the note in DATA.md).', 1e-9, 1e3,
+       'Polar moment of inertia of the pinion (Table 4, read as 2.0e-4: a solid steel disc '
+       'of the pitch radius and 20 mm width, as the masses are; the extracted text prints '
+       '2e-3).', 1e-9, 1e3,
        group='dynamics'),
     _s('gear_inertia_kgm2', 0.96e-4, 'kg m^2', 'Polar moment of inertia of the gear (Table 4).',
        1e-9, 1e3, group='dynamics'),
@@ -218,13 +237,14 @@ ALL_SPECS: dict[str, ParamSpec] = {**SPECS, **SIMULATOR_SPECS}
 
 
 def defaults(names: Iterable[str] | None = None) -> dict[str, Any]:
-    """The default values (of the model's parameters, or of those named) as a fresh dict."""
+    """Return the default values (of the model's parameters, or of those named) as a fresh dict."""
     keys = SPECS.keys() if names is None else names
     return {k: ALL_SPECS[k].default for k in keys}
 
 
 def check_value(name: str, value: Any, specs: Mapping[str, ParamSpec] | None = None) -> Any:
-    """Check one value against its spec and return it in the spec's type.
+    """
+    Check one value against its spec and return it in the spec's type.
 
     ``specs``: the table the name belongs to (default :data:`ALL_SPECS`).  Integers are
     accepted for float parameters (``5`` for ``5.0``), as ROS does not, but a user typing
@@ -267,7 +287,8 @@ def check_value(name: str, value: Any, specs: Mapping[str, ParamSpec] | None = N
 
 def resolve(overrides: Mapping[str, Any] | None = None,
             base: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """Defaults, then ``base``, then ``overrides``, each value checked by :func:`check_value`.
+    """
+    Defaults, then ``base``, then ``overrides``, each value checked by :func:`check_value`.
 
     Only range and type are checked here; consistency between parameters (a crack deeper
     than the tooth, a bore larger than the root circle) is checked where the model is built
@@ -307,7 +328,8 @@ def parse_overrides(items: Iterable[str]) -> dict[str, Any]:
 def load_params_file(path: str | Path, node_name: str | None = None,
                      specs: Mapping[str, ParamSpec] | None = None,
                      check: Callable[[str, Any], Any] | None = None) -> dict[str, Any]:
-    """Read a ROS 2 parameter YAML file and return the parameters that apply to a node.
+    """
+    Read a ROS 2 parameter YAML file and return the parameters that apply to a node.
 
     The file has the ROS 2 layout ``{node: {ros__parameters: {...}}}``, nested maps
     standing for dotted names as rcl reads them (``alarms: {rms: {warn: 2}}`` is

@@ -1,4 +1,19 @@
-"""Propagation of the gear model over a revolution: grid, propagators, periodic orbit.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Propagation of the gear model over a revolution: grid, propagators, periodic orbit.
 
 Without contact loss the model (:mod:`.equations`) is linear and periodic in the pinion
 revolution (LTV).  A revolution is cut into intervals on an angle grid that contains every
@@ -43,7 +58,7 @@ __all__ = ['PeriodicModel', 'magnus', 'expm_scaled']
 
 
 def expm_scaled(dyn: GearDynamics, omegas: np.ndarray) -> np.ndarray:
-    """expm of a batch of (n, m, m) exponents, balanced by the state scaling first."""
+    """Return expm of a batch of (n, m, m) exponents, balanced by the state scaling first."""
     m = omegas.shape[-1]
     d = np.concatenate([dyn.scale, np.ones(m - NX)])
     scaled = omegas * d[:, None] / d[None, :]
@@ -55,8 +70,12 @@ _G1, _G2 = 0.5 - math.sqrt(3) / 6, 0.5 + math.sqrt(3) / 6
 
 
 def magnus(dyn: GearDynamics, phi0, phi1, contact=True, drive_torque=None) -> np.ndarray:
-    """Propagators over [phi0, phi1] (arrays): fourth-order Magnus, two Gauss points
-    (Eqs. 21-22 as z' = A(t) z with the coefficients smooth inside each interval)."""
+    """
+    Return the propagators over [phi0, phi1] (fourth-order Magnus, Eqs. 21-22).
+
+    Propagators over [phi0, phi1] (arrays): fourth-order Magnus, two Gauss points
+    (Eqs. 21-22 as z' = A(t) z with the coefficients smooth inside each interval).
+    """
     phi0, phi1 = np.asarray(phi0, dtype=float), np.asarray(phi1, dtype=float)
     dphi = phi1 - phi0
     h = dphi / dyn.omega
@@ -70,8 +89,12 @@ def magnus(dyn: GearDynamics, phi0, phi1, contact=True, drive_torque=None) -> np
 
 
 def _side_terms(dyn: GearDynamics, phi0, phi1):
-    """Mesh terms and their time derivatives at the right of phi0 and the left of phi1
-    (one-sided, three-point differences inside the interval)."""
+    """
+    Return the one-sided mesh terms and their time derivatives at both interval ends.
+
+    Mesh terms and their time derivatives at the right of phi0 and the left of phi1
+    (one-sided, three-point differences inside the interval).
+    """
     dphi = phi1 - phi0
     d = np.minimum(dphi / 4.0, 1e-5)
     pts = np.stack([phi0 + SIDE, phi0 + SIDE + d, phi0 + SIDE + 2 * d,
@@ -89,7 +112,8 @@ _BLOCK = 32     # intervals per block of the block-local propagator products
 
 
 class PeriodicModel:
-    """Propagators, periodic steady state and output tables of one operating point.
+    """
+    Propagators, periodic steady state and output tables of one operating point.
 
     ``dyn``: the model; ``channels``: the channels to tabulate; ``sample_rate``: Hz;
     ``phase_offset``: the pinion angle of the samples modulo the sample spacing, to align
@@ -150,8 +174,12 @@ class PeriodicModel:
 
     # -- propagators and the periodic orbit --------------------------------------------
     def _build_propagators(self) -> None:
-        """Magnus propagators per interval, the monodromy matrix, the periodic orbit
-        z0 = (I - M)^-1 eta, and T0 such that the pinion's mean angle deviation is zero."""
+        """
+        Build the propagators, the monodromy matrix, the periodic orbit and T0.
+
+        Magnus propagators per interval, the monodromy matrix, the periodic orbit
+        z0 = (I - M)^-1 eta, and T0 such that the pinion's mean angle deviation is zero.
+        """
         k = self.n_int
         phi14 = magnus(self.dyn, self.nodes[:-1], self.nodes[1:], True, None)
         psi = np.empty((k + 1, NZ + 1, NZ + 1))
@@ -213,9 +241,13 @@ class PeriodicModel:
         self._force_both = np.concatenate([self.force_l, self.force_r])
 
     def transient_keeps_contact(self, e: np.ndarray) -> bool:
-        """True if the trajectory with deviation e (12,) from the periodic orbit at the
+        """
+        Return True if a transient from the periodic orbit keeps the teeth in contact.
+
+        True if the trajectory with deviation e (12,) from the periodic orbit at the
         start of a revolution keeps a non-negative mesh force at every grid node of it
-        (the linear time-varying model, Eq. 21 with N = k delta + c delta', holds)."""
+        (the linear time-varying model, Eq. 21 with N = k delta + c delta', holds).
+        """
         return float(np.min(self._force_both + self.force_basis @ e)) >= 0.0
 
     def transient_nodes(self, e: np.ndarray, i0: int) -> np.ndarray:
@@ -243,8 +275,12 @@ class PeriodicModel:
 
     # -- output tables ----------------------------------------------------------------
     def _build_hermite_tables(self) -> None:
-        """Cubic Hermite coefficients of the periodic orbit per interval and channel,
-        (K, n_ch, 4), from the values and time derivatives at both (one-sided) ends."""
+        """
+        Build the cubic Hermite coefficients of the periodic orbit per interval and channel.
+
+        Cubic Hermite coefficients of the periodic orbit per interval and channel,
+        (K, n_ch, 4), from the values and time derivatives at both (one-sided) ends.
+        """
         dyn = self.dyn
         al = dyn.system_matrix(self.terms_l, True, self.drive_torque)
         ar = dyn.system_matrix(self.terms_r, True, self.drive_torque)
@@ -288,15 +324,22 @@ class PeriodicModel:
             np.einsum('cjp,pjk->cpk', self.rows_h, self._psi_h[idx]))
 
     def sample_tables(self, phase_offset: float) -> np.ndarray | None:
-        """Periodic channel table (n_ch, P) for samples at phase_offset + j dphi, or None
-        if the grid is not aligned with them (then use :meth:`hermite`)."""
+        """
+        Return the periodic channel table at the sample phases, or None.
+
+        Periodic channel table (n_ch, P) for samples at phase_offset + j dphi, or None
+        if the grid is not aligned with them (then use :meth:`hermite`).
+        """
         if self.table is not None and abs(phase_offset - self.phase_offset) < SNAP:
             return self.table
         return None
 
     def hermite(self, phase: np.ndarray, out: np.ndarray | None = None,
                 coef: np.ndarray | None = None) -> np.ndarray:
-        """Periodic orbit's channels at revolution phases (n,) -> (n_ch, n), into ``out``
+        """
+        Evaluate the periodic orbit's channels at revolution phases.
+
+        Periodic orbit's channels at revolution phases (n,) -> (n_ch, n), into ``out``
         (unfiltered point values; ``coef``: a row subset of :attr:`coef`).
 
         The interval of each phase comes from a uniform cell table plus a few compares (the
@@ -325,7 +368,8 @@ class PeriodicModel:
 
     # -- the anti-alias filter (continuous time, before sampling) ---------------------------
     def _build_filter(self, cutoff_hz: float) -> None:
-        """Line spectrum of the sensor channels of the periodic orbit up to the cutoff.
+        """
+        Line spectrum of the sensor channels of the periodic orbit up to the cutoff.
 
         The ideal (zero-phase brick-wall) filter keeps shaft orders m with m f_shaft <=
         cutoff unchanged and removes the rest, so the filtered periodic orbit is the
@@ -357,8 +401,12 @@ class PeriodicModel:
         self.spectrum = self._line_spectrum(self._coef_sensor, m_max)
 
     def _line_spectrum(self, coef: np.ndarray, m_max: int) -> np.ndarray:
-        """c_m = 1/(2 pi) int_0^{2 pi} y(phi) exp(-i m phi) dphi, m = 0..m_max, of the
-        piecewise cubic (4, n_ch, K) on the grid: (n_ch, m_max + 1) complex."""
+        """
+        Return the line spectrum c_m of a piecewise cubic on the grid.
+
+        c_m = 1/(2 pi) int_0^{2 pi} y(phi) exp(-i m phi) dphi, m = 0..m_max, of the
+        piecewise cubic (4, n_ch, K) on the grid: (n_ch, m_max + 1) complex.
+        """
         nodes, dphi = self.nodes, np.diff(self.nodes)
         phi0, delta, n_base = self._base
         n_ch = coef.shape[1]
@@ -393,8 +441,12 @@ class PeriodicModel:
         return c
 
     def filtered_samples(self, phase_offset: float) -> np.ndarray:
-        """Filtered sensor channels (n_sensor, P) at the samples phase_offset + j dphi of
-        one revolution (P samples per revolution, an integer)."""
+        """
+        Return the filtered sensor channels at the samples of one revolution.
+
+        Filtered sensor channels (n_sensor, P) at the samples phase_offset + j dphi of
+        one revolution (P samples per revolution, an integer).
+        """
         p = self.samples_per_rev
         m = self.orders_max
         if 2 * m >= p:
@@ -405,12 +457,15 @@ class PeriodicModel:
         return np.fft.irfft(x, n=p, axis=-1)
 
     def _build_fine(self) -> None:
-        """Band-limited table of the filtered sensor channels for any phase: quintic
-        Hermite coefficients, one row (6, n_sensor) per cell, from the exact values and
-        first and second derivatives of the truncated series at L uniform phases (L >= 14
+        """
+        Build the band-limited table of the filtered sensor channels for any phase.
+
+        Quintic Hermite coefficients, one row (6, n_sensor) per cell, from the exact values
+        and first and second derivatives of the truncated series at L uniform phases (L >= 14
         (M + 1), a power of two, at most 2^20; small enough to stay in cache).  Its error on
         a line of order m is at most (2 pi m / L)^6 / 46080 of it: 1.6e-7 at the cutoff
-        order, 1e-8 at order 360 (the largest line) for 2137 rpm (L = 8192)."""
+        order, 1e-8 at order 360 (the largest line) for 2137 rpm (L = 8192).
+        """
         m = self.orders_max
         n = 1 << max(10, int(math.ceil(math.log2(14 * (m + 1)))))
         n = min(n, 1 << 20)
@@ -433,7 +488,7 @@ class PeriodicModel:
         self._fine = (n, np.ascontiguousarray(np.stack(coef).transpose(2, 0, 1)))
 
     def filtered(self, phase: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Filtered sensor channels (n_sensor, n) at revolution phases in [0, 2 pi)."""
+        """Return the filtered sensor channels (n_sensor, n) at revolution phases in [0, 2 pi)."""
         if self._fine is None:
             self._build_fine()
         n, tab = self._fine
@@ -452,8 +507,12 @@ class PeriodicModel:
         return out
 
     def output(self, phase: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """The channels as delivered (sensor channels filtered when the filter is on) of
-        the periodic orbit at revolution phases, into out (n_ch, n)."""
+        """
+        Return the channels as delivered of the periodic orbit at revolution phases.
+
+        The channels as delivered (sensor channels filtered when the filter is on) of
+        the periodic orbit at revolution phases, into out (n_ch, n).
+        """
         if not self.filtering:
             return self.hermite(phase, out)
         if not self.other_rows:
@@ -477,7 +536,7 @@ class PeriodicModel:
             return z.copy()
         if contact:
             pr = magnus(self.dyn, np.array([phi0]), np.array([phi1]), True,
-                         self.drive_torque)[0]
+                        self.drive_torque)[0]
         else:
             pr = self.free_propagator((phi1 - phi0) / self.dyn.omega)
         return pr @ z
@@ -495,8 +554,12 @@ class PeriodicModel:
 
 
 def _gauss_points(w_max: float) -> int:
-    """Gauss-Legendre points per interval that integrate cubic x exp(-i w u) on [0, 1] to
-    1e-15 for |w| <= w_max (remainder (n!)^4 / ((2n+1) ((2n)!)^3) max|f^(2n)|)."""
+    """
+    Return the number of Gauss-Legendre points per interval for |w| <= w_max.
+
+    Gauss-Legendre points per interval that integrate cubic x exp(-i w u) on [0, 1] to
+    1e-15 for |w| <= w_max (remainder (n!)^4 / ((2n+1) ((2n)!)^3) max|f^(2n)|).
+    """
     w = max(float(w_max), 1e-3)
     for n in range(3, 200):
         rem = math.exp(4 * math.lgamma(n + 1) - math.log(2 * n + 1) - 3 * math.lgamma(2 * n + 1))
@@ -507,12 +570,15 @@ def _gauss_points(w_max: float) -> int:
 
 
 def _hermite_gain(w: np.ndarray, u: np.ndarray, wg: np.ndarray) -> np.ndarray:
-    """Fourier gain of cubic Hermite interpolation (exact values and derivatives at the
-    nodes) of exp(i w u) on a uniform grid: int_0^1 p(u) exp(-i w u) du."""
+    """
+    Return the Fourier gain of cubic Hermite interpolation of exp(i w u).
+
+    Fourier gain of cubic Hermite interpolation (exact values and derivatives at the
+    nodes) of exp(i w u) on a uniform grid: int_0^1 p(u) exp(-i w u) du.
+    """
     w = np.asarray(w, dtype=float)[:, None]
     h00, h10 = 2 * u ** 3 - 3 * u ** 2 + 1, u ** 3 - 2 * u ** 2 + u
     h01, h11 = 3 * u ** 2 - 2 * u ** 3, u ** 3 - u ** 2
     e = np.exp(1j * w)
     p = h00 + 1j * w * h10 + e * (h01 + 1j * w * h11)
     return (p * np.exp(-1j * w * u) * wg).sum(axis=1)
-

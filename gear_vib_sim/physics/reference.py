@@ -1,4 +1,19 @@
-"""A reference solution of the gear model by ``scipy.integrate.solve_ivp``.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+A reference solution of the gear model by ``scipy.integrate.solve_ivp``.
 
 Used by the tests and benchmarks to check the propagation scheme: the nonlinear equations
 (Eqs. 21-22, :meth:`.equations.GearDynamics.rhs`) integrated by an adaptive Runge-Kutta
@@ -20,7 +35,10 @@ __all__ = ['solve_reference']
 def solve_reference(dyn: GearDynamics, x0: np.ndarray, phase0: float, times: np.ndarray,
                     method: str = 'DOP853', rtol: float = 1e-10,
                     restart_at_discontinuities: bool = True):
-    """Integrate the nonlinear model (Eqs. 21-22, :meth:`GearDynamics.rhs`) with
+    """
+    Integrate the nonlinear model (Eqs. 21-22) with ``scipy.integrate.solve_ivp``.
+
+    Integrate the nonlinear model (Eqs. 21-22, :meth:`GearDynamics.rhs`) with
     ``scipy.integrate.solve_ivp`` from state ``x0`` (12,) at time 0 and nominal pinion
     angle ``phase0``.  Returns (states at ``times`` (n, 12), number of RHS evaluations).
 
@@ -62,4 +80,3 @@ def solve_reference(dyn: GearDynamics, x0: np.ndarray, phase0: float, times: np.
         out[sel] = sol.y[:, :len(te)].T
         x = sol.y[:, -1]
     return out, nfev
-

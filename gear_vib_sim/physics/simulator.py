@@ -1,4 +1,19 @@
-"""The streaming simulator: the gear model sample by sample, changes while it runs.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The streaming simulator: the gear model sample by sample, changes while it runs.
 
 :class:`Simulator` produces the model's channels (:data:`.equations.CHANNELS`) at the
 sample rate, in chunks of any length, from the periodic steady state of one operating
@@ -16,14 +31,14 @@ Pure module: no ROS import.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from .equations import CHANNELS, GearDynamics, NQ, NX, SEARCH, state_channels, TWO_PI
-from .params import ParameterError, SPECS, check_value, resolve
+from .params import check_value, ParameterError, resolve, SPECS
 from .propagation import PeriodicModel
 from .trajectories import linear_track, nonlinear_track, Track
 from .validation import check_anti_alias
@@ -36,7 +51,7 @@ _DROP = 1e-13        # relative size below which a transient is dropped
 def build_model(values: Mapping[str, Any], state_channels: Sequence[str], sample_rate: float,
                 phase_offset: float | None, steps_per_period: float,
                 options: Mapping[str, Any] | None = None) -> PeriodicModel:
-    """The model of one operating point (module level, so a worker process can run it)."""
+    """Build the model of one operating point (module level, so a worker process can run it)."""
     check_anti_alias({'sample_rate_hz': sample_rate, **dict(values)})
     dyn = GearDynamics(values, **dict(options or {}))
     return PeriodicModel(dyn, state_channels, sample_rate, phase_offset, steps_per_period,
@@ -45,7 +60,8 @@ def build_model(values: Mapping[str, Any], state_channels: Sequence[str], sample
 
 @dataclass
 class Prepared:
-    """A validated operating point, ready for :meth:`Simulator.apply`.
+    """
+    A validated operating point, ready for :meth:`Simulator.apply`.
 
     ``values``: all parameters after the change; ``base``: the parameters it was prepared
     from; ``changes``: the checked changes; ``model``: the new :class:`PeriodicModel`.
@@ -59,9 +75,13 @@ class Prepared:
 
 @dataclass
 class _Block:
-    """Samples [n0, n1) of revolution m computed at once (a transient or contact loss):
+    """
+    Samples of one revolution computed at once (a transient or contact loss).
+
+    Samples [n0, n1) of revolution m computed at once (a transient or contact loss):
     channel data (n_ch, n1 - n0), the trajectory (or its start z0 at phi0, to build it
-    when a state inside the block is asked for), the deviation at the next revolution."""
+    when a state inside the block is asked for), the deviation at the next revolution.
+    """
 
     n0: int
     n1: int
@@ -74,7 +94,8 @@ class _Block:
 
 
 class Simulator:
-    """Streaming simulator of the 6-DOF model: :meth:`step` returns the next samples.
+    """
+    Streaming simulator of the 6-DOF model: :meth:`step` returns the next samples.
 
     ``values``: parameters (defaults: :mod:`gear_vib_sim.physics.params`); ``channels``: names from
     :data:`CHANNELS` to produce (None: all; 'time_s' is always there);
@@ -108,7 +129,7 @@ class Simulator:
     # -- public -----------------------------------------------------------------------
     @property
     def params(self) -> dict:
-        """The parameter values in effect (a copy)."""
+        """Return the parameter values in effect (a copy)."""
         return dict(self._values)
 
     @property
@@ -118,7 +139,7 @@ class Simulator:
 
     @property
     def samples(self) -> int:
-        """Number of samples produced so far (index of the next one)."""
+        """Return the number of samples produced so far (index of the next one)."""
         return self._n
 
     @property
@@ -127,8 +148,12 @@ class Simulator:
 
     @property
     def state(self) -> np.ndarray:
-        """State at the next sample: [q, q'] (12,); rotations as deviations from the
-        nominal rotation (rad, rad/s), translations in m and m/s."""
+        """
+        State at the next sample.
+
+        [q, q'] (12,); rotations as deviations from the nominal rotation (rad, rad/s), translations
+        in m and m/s.
+        """
         return self._state_now()[:NX].copy()
 
     @state.setter
@@ -140,13 +165,17 @@ class Simulator:
         self._restart(np.concatenate([x, [1.0]]))
 
     def prepare(self, changes: Mapping[str, Any], build: Callable | None = None) -> Prepared:
-        """Validate ``changes`` and build the new operating point: the expensive part (mesh
-        stiffness and propagators, 0.1-1 s), safe to run off the timer thread while
-        :meth:`step` goes on.  Raises ParameterError and changes nothing on bad input.
+        """
+        Validate ``changes`` and build the new operating point.
+
+        The expensive part (mesh stiffness and propagators, 0.1-1 s), safe to run off the timer
+        thread while :meth:`step` goes on.  Raises ParameterError and changes nothing on bad
+        input.
 
         ``build(fn, *args)``: how to call :func:`build_model` (default: here); the
         simulator node passes one that runs it in a worker process, so that the build does
-        not compete with publishing for the interpreter lock."""
+        not compete with publishing for the interpreter lock.
+        """
         base = dict(self._values)
         checked = {}
         for name, value in dict(changes).items():
@@ -165,25 +194,36 @@ class Simulator:
 
     @property
     def needs_realign(self) -> bool:
-        """True when a revolution holds a whole number of samples but the model's grid is
+        """
+        Return True when the model's grid is not on the samples.
+
+        True when a revolution holds a whole number of samples but the model's grid is
         not on them (after a speed change: the samples' phase offset was not known when it
         was built).  :meth:`prepare_realign` builds the same operating point on the sample
-        grid (exact sample tables, cheap transients)."""
+        grid (exact sample tables, cheap transients).
+        """
         return self._model.samples_per_rev is not None and not self._aligned
 
     def prepare_realign(self, build: Callable | None = None) -> Prepared:
-        """The current operating point rebuilt with its grid on the samples (see
+        """
+        Return the current operating point rebuilt with its grid on the samples.
+
+        The current operating point rebuilt with its grid on the samples (see
         :attr:`needs_realign`); apply it like any :class:`Prepared`.  The physics is the
-        same, so the switch leaves only a numerical transient (~1e-6 of the signal)."""
+        same, so the switch leaves only a numerical transient (~1e-6 of the signal).
+        """
         values = dict(self._values)
         return Prepared(values, values, {}, self._build(values, self._offset, build))
 
     def apply(self, prepared: Prepared) -> None:
-        """Switch to a prepared operating point at the next sample (cheap).  The state is
-        carried over: displacements, angles and the physical speeds stay continuous (after
-        a speed change the speed controller pulls the pinion to the new nominal speed).
-        Raises ParameterError (and changes nothing) if the parameters changed since
-        ``prepared`` was made: prepare again."""
+        """
+        Switch to a prepared operating point at the next sample (cheap).
+
+        The state is carried over: displacements, angles and the physical speeds stay
+        continuous (after a speed change the speed controller pulls the pinion to the new
+        nominal speed).  Raises ParameterError (and changes nothing) if the parameters changed
+        since ``prepared`` was made: prepare again.
+        """
         if prepared.base != self._values:
             raise ParameterError('prepared', 'stale: the parameters changed since prepare(); '
                                              'prepare the change again')
@@ -208,7 +248,7 @@ class Simulator:
         self.apply(self.prepare(changes))
 
     def step(self, n: int) -> dict[str, np.ndarray]:
-        """The next ``n`` samples: {channel: float64 array (n,)}, 'time_s' first."""
+        """Return the next ``n`` samples: {channel: float64 array (n,)}, 'time_s' first."""
         n = int(n)
         if n < 0:
             raise ValueError('n must be >= 0')
@@ -240,8 +280,12 @@ class Simulator:
 
     # -- internals: models and anchors --------------------------------------------------
     def _build(self, values, offset, build: Callable | None = None) -> PeriodicModel:
-        """build_model for this simulator's channels and grid, through ``build(fn, *args)``
-        if given (the node's worker process), else here."""
+        """
+        Run build_model for this simulator's channels and grid.
+
+        build_model for this simulator's channels and grid, through ``build(fn, *args)``
+        if given (the node's worker process), else here.
+        """
         args = (values, self._state_ch, self.sample_rate, offset, self._steps, self._options)
         return build(build_model, *args) if build is not None else build_model(*args)
 
@@ -311,8 +355,12 @@ class Simulator:
 
     # -- internals: transients and blocks ------------------------------------------------
     def _enter(self, m: int) -> None:
-        """Bring the revolution bookkeeping to revolution m; a revolution with a transient
-        or with contact loss is computed as one block when it is entered."""
+        """
+        Bring the revolution bookkeeping to revolution m.
+
+        A revolution with a transient or with contact loss is computed as one block when it
+        is entered.
+        """
         model = self._model
         while self._rev < m:
             b = self._block
@@ -383,8 +431,12 @@ class Simulator:
         self._block = _Block(n0, n1, m, data, track, e_next, z0, phi0)
 
     def _restart(self, z: np.ndarray) -> None:
-        """Continue from state z (13,) at the next sample: the rest of this revolution is
-        one block; its end state carries on as the transient of the next revolution."""
+        """
+        Continue from state z (13,) at the next sample.
+
+        The rest of this revolution is one block; its end state carries on as the transient
+        of the next revolution.
+        """
         n = self._n
         m = int(self._rev_of(n))
         self._rev, self._checked, self._e, self._block = m, m, None, None
@@ -405,7 +457,7 @@ class Simulator:
 
     # -- internals: output assembly -------------------------------------------------------
     def _periodic(self, out: np.ndarray, k: int, cnt: int) -> None:
-        """Samples k .. k+cnt of the periodic steady state into out (n_ch, cnt)."""
+        """Write samples k .. k+cnt of the periodic steady state into out (n_ch, cnt)."""
         if self._table is not None:
             p = self._model.samples_per_rev
             j0 = (self._j_a + k - self._n_a) % p

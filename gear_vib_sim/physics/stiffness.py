@@ -1,4 +1,19 @@
-"""Time-varying mesh stiffness of a spur gear pair with a pinion tooth root crack.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Time-varying mesh stiffness of a spur gear pair with a pinion tooth root crack.
 
 Potential energy method of Chen & Shao (2011), section 1:
 
@@ -22,9 +37,9 @@ Pure module: no ROS import.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from functools import cached_property
+import math
 from typing import Any, Mapping
 
 import numpy as np
@@ -36,8 +51,8 @@ from .params import ParameterError, resolve
 __all__ = ['Crack', 'MeshStiffness', 'MeshCurve', 'hertz_stiffness', 'fillet_compliance',
            'SAINSOT_COEFFS']
 
-# Sainsot, Velex & Duverger (2004) polynomial coefficients (Eq. 12, Table 1 of the paper as
-# cleaned up in DATA.md): rows L*, M*, P*, Q*; columns A, B, C, D, E, F.
+# Sainsot, Velex & Duverger (2004) polynomial coefficients (Eq. 12, Table 1 of the paper,
+# Chen & Shao 2011; see docs/model.md): rows L*, M*, P*, Q*; columns A, B, C, D, E, F.
 SAINSOT_COEFFS = np.array([
     [-5.574e-5, -1.9986e-3, -2.3015e-4, 4.7702e-3, 0.0271, 6.8045],
     [60.111e-5, 28.100e-3, -83.431e-4, -9.9256e-3, 0.1624, 0.9086],
@@ -48,7 +63,8 @@ SAINSOT_COEFFS = np.array([
 
 @dataclass(frozen=True)
 class Crack:
-    """A straight root crack in one pinion tooth (Fig. 3-4).
+    """
+    A straight root crack in one pinion tooth (Fig. 3-4).
 
     ``depth`` q0 at the face x = W, ``depth_end`` q2 at x = 0 (only for a crack through the
     width), ``length`` Wc along the width from x = W, ``angle`` alpha_c to the centre line
@@ -118,7 +134,8 @@ def hertz_stiffness(pair: GearPair) -> float:
 
 
 def fillet_compliance(gear: Gear, face_width: float, youngs_modulus: float, alpha1):
-    """1/Kf of one tooth for load angles ``alpha1`` (Sainsot et al., Eqs. 11-13).
+    """
+    1/Kf of one tooth for load angles ``alpha1`` (Sainsot et al., Eqs. 11-13).
 
     u_f = rb / cos(alpha1) - rf (where the load line crosses the centre line, measured from
     the root circle), S_f = 2 rf theta_f, h_fi = rf / r_int.
@@ -143,8 +160,11 @@ def _gauss(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass
 class _Moments:
-    """Integrals over a part of the tooth, per unit width, y measured from the root:
-    J_k = int y^k / I dy (I = h_eff^3 / 12) and K = int 1 / A dy (A = h_eff)."""
+    """
+    Integrals over a part of the tooth, per unit width, y measured from the root.
+
+    J_k = int y^k / I dy (I = h_eff^3 / 12) and K = int 1 / A dy (A = h_eff).
+    """
 
     j0: np.ndarray
     j1: np.ndarray
@@ -166,7 +186,8 @@ def _moments(y, dy_w, h_eff, axis=-1) -> _Moments:
 
 @dataclass(frozen=True)
 class MeshCurve:
-    """Mesh stiffness over one pinion revolution.
+    """
+    Mesh stiffness over one pinion revolution.
 
     ``angle``: pinion angles (rad) in [0, 2 pi); ``total``: mesh stiffness (N/m);
     ``pairs``: stiffness of the two pair slots (slot 0 = pair that entered last; 0 where
@@ -181,7 +202,8 @@ class MeshCurve:
 
 @dataclass
 class MeshStiffness:
-    """Mesh stiffness model of one gear pair with (optionally) one cracked pinion tooth.
+    """
+    Mesh stiffness model of one gear pair with (optionally) one cracked pinion tooth.
 
     ``n_profile`` Gauss points per part of the tooth profile, ``n_width`` across the width
     for a crack along the width.  The defaults are converged to better than 1e-5 relative
@@ -205,22 +227,28 @@ class MeshStiffness:
     # -- one tooth -----------------------------------------------------------------
     @dataclass(frozen=True)
     class _CrackSections:
-        """What Eqs. 7-8 need for crack depths q (arrays of the shape of q): the remaining
-        half thickness h_q = h_c - q sin(alpha_c), the half thickness h_c at the crack
-        mouth, and the centre-line coordinate y_tip of the crack tip (sections below it
-        are intact)."""
+        """
+        What Eqs. 7-8 need for crack depths q (arrays of the shape of q).
+
+        The remaining half thickness h_q = h_c - q sin(alpha_c), the half thickness h_c at
+        the crack mouth, and the centre-line coordinate y_tip of the crack tip (sections
+        below it are intact).
+        """
 
         h_q: np.ndarray
         h_c: float
         y_tip: np.ndarray
 
         def h_eff(self, y, h, qs=(...,)):
-            """Section thickness h_x + h_side (Eq. 7-8): h_side = min(h_x, h_q) where the
-            profile is not thicker than at the crack mouth, as in the paper; where it is
-            (our flank bulges above the mouth), the crack takes off the same depth
-            q sin(alpha_c) as at the mouth: h_side = min(h_x, h_q + (h_x - h_c)).  Both
-            are the same rule h_side = min(h_x, h_q + max(0, h_x - h_c)); it keeps a zero
-            crack exactly healthy."""
+            """
+            Return the section thickness h_x + h_side (Eq. 7-8).
+
+            h_side = min(h_x, h_q) where the profile is not thicker than at the crack mouth, as
+            in the paper; where it is (our flank bulges above the mouth), the crack takes off
+            the same depth q sin(alpha_c) as at the mouth: h_side = min(h_x, h_q + (h_x - h_c)).
+            Both are the same rule h_side = min(h_x, h_q + max(0, h_x - h_c)); it keeps a zero
+            crack exactly healthy.
+            """
             hq = self.h_q[qs]
             side = np.minimum(h, hq + np.maximum(0.0, h - self.h_c))
             return np.where(y >= self.y_tip[qs], h + side, 2 * h)
@@ -233,9 +261,11 @@ class MeshStiffness:
                                    y_tip=y_s - q * math.cos(self.crack.angle))
 
     def _lower_moments(self, gear: Gear, cs: '_CrackSections | None', qshape) -> _Moments:
-        """Moments of the fillet and straight flank (root to involute start), per depth.
+        """
+        Moments of the fillet and straight flank (root to involute start), per depth.
 
-        Each part is split at the crack tip (a kink of the integrand) per crack depth."""
+        Each part is split at the crack tip (a kink of the integrand) per crack depth.
+        """
         u, wu = self._nodes
         y0 = gear.y_root
         parts = [(y0, gear.y_fillet_top), (gear.y_fillet_top, gear.y_base)]
@@ -255,8 +285,11 @@ class MeshStiffness:
         return total
 
     def _involute_moments(self, gear: Gear, t_lo, t_hi, cs=None, qs=(...,)) -> _Moments:
-        """Moments of the involute between roll angles t_lo and t_hi (broadcast arrays);
-        sections of a cracked tooth (``cs``) per Eqs. 7-8."""
+        """
+        Return the moments of the involute between roll angles t_lo and t_hi (broadcast arrays).
+
+        Sections of a cracked tooth (``cs``) per Eqs. 7-8.
+        """
         u, wu = self._nodes
         t_lo = np.asarray(t_lo)[..., None]
         t_hi = np.asarray(t_hi)[..., None]
@@ -267,9 +300,13 @@ class MeshStiffness:
         return _moments(y - gear.y_root, dy, h_eff)
 
     def _involute_kinks(self, level) -> np.ndarray:
-        """Roll angles where the falling branch of the involute half thickness (beyond its
+        """
+        Return the roll angles where the involute half thickness falls to ``level``.
+
+        Roll angles where the falling branch of the involute half thickness (beyond its
         peak at t = alpha2) crosses ``level`` (array); the peak if it never reaches that
-        high, +inf if the tooth tip is still thicker (vectorised bisection)."""
+        high, +inf if the tooth tip is still thicker (vectorised bisection).
+        """
         g = self.pair.pinion
         level = np.asarray(level, dtype=float)
         t_peak = max(g.alpha2, g.roll_start)
@@ -284,7 +321,10 @@ class MeshStiffness:
         return np.where(g.involute_point(t_peak)[1] <= level, t_peak, out)
 
     def tooth_compliance_per_width(self, gear: Gear, t_c, q=None):
-        """Bending + shear + axial compliance per unit width (Eqs. 4-6, 7-8) of a tooth
+        """
+        Return the bending + shear + axial compliance per unit width of a tooth.
+
+        Bending + shear + axial compliance per unit width (Eqs. 4-6, 7-8) of a tooth
         loaded at roll angles ``t_c``, for crack depths ``q`` (None: healthy).
 
         Returns shape t_c.shape (healthy) or q.shape + t_c.shape.  Uses the angle form:
@@ -344,8 +384,12 @@ class MeshStiffness:
         return hertz_stiffness(self.pair)
 
     def pair_stiffness(self, s, cracked: bool = False):
-        """Stiffness (N/m) of one tooth pair in contact at line position(s) ``s``
-        (Eq. 14; Eq. 17 when ``cracked`` and the pinion tooth has a crack)."""
+        """
+        Return the stiffness (N/m) of one tooth pair in contact (Eq. 14, Eq. 17).
+
+        Stiffness (N/m) of one tooth pair in contact at line position(s) ``s``
+        (Eq. 14; Eq. 17 when ``cracked`` and the pinion tooth has a crack).
+        """
         p, g = self.pair.pinion, self.pair.gear
         e, w = self.pair.youngs_modulus, self.pair.face_width
         s = np.asarray(s, dtype=float)
@@ -386,7 +430,8 @@ class MeshStiffness:
         return healthy, cracked
 
     def contacts(self, theta):
-        """(s, k, active) of the two pair slots at pinion angles ``theta`` (rad).
+        """
+        (s, k, active) of the two pair slots at pinion angles ``theta`` (rad).
 
         Slot 0 is the pair that entered last (always in contact), slot 1 the one before
         (in double contact only).  At theta = 0 tooth 0 enters at s_start; tooth j enters
@@ -400,7 +445,8 @@ class MeshStiffness:
         return s, np.where(active, k, 0.0), active
 
     def curve(self, points_per_mesh: int = 64) -> MeshCurve:
-        """Mesh stiffness over one revolution, ``points_per_mesh`` per mesh period.
+        """
+        Mesh stiffness over one revolution, ``points_per_mesh`` per mesh period.
 
         The pair curves are evaluated directly (no interpolation) at the contact positions
         that the angle grid produces; all teeth share them, so each curve is evaluated once.
@@ -431,14 +477,15 @@ class MeshStiffness:
 
 @dataclass(frozen=True)
 class PairSummary:
-    """Statistics (N/m) of one tooth pair's stiffness over its path of contact.
+    """
+    Statistics (N/m) of one tooth pair's stiffness over its path of contact.
 
     ``min``/``max``/``mean`` over the whole path (mean weighted by path length);
     ``single_min``/``single_mean`` over the single-tooth-contact zone only.
     """
 
-    min: float
-    max: float
+    min: float  # noqa: A003 (public field name, read as .min by the CLI report)
+    max: float  # noqa: A003 (public field name, read as .max by the CLI report)
     mean: float
     single_min: float
     single_mean: float

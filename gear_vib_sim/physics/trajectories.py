@@ -1,4 +1,19 @@
-"""Trajectories over part of a revolution: the linear model, and contact loss.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Trajectories over part of a revolution: the linear model, and contact loss.
 
 A revolution that starts off the periodic orbit (a transient after a parameter change) is
 followed by :func:`linear_track` as long as the mesh force stays non-negative (the linear
@@ -24,8 +39,12 @@ __all__ = ['Track', 'linear_track', 'nonlinear_track']
 
 @dataclass
 class Track:
-    """A trajectory as pieces between phases ``phi`` (n + 1): states at the ends ``z``
-    (n + 1, 13), a contact flag per piece and one-sided mesh terms at both piece ends."""
+    """
+    A trajectory as pieces between phases ``phi`` (n + 1).
+
+    States at the ends ``z`` (n + 1, 13), a contact flag per piece and one-sided mesh
+    terms at both piece ends.
+    """
 
     phi: np.ndarray
     z: np.ndarray
@@ -40,8 +59,12 @@ class Track:
         return model.propagate(self.z[j], self.phi[j], phase, bool(self.contact[j]))
 
     def evaluate(self, model: PeriodicModel, phase: np.ndarray, channels) -> np.ndarray:
-        """Channels (n_ch, n) at sample phases: cubic Hermite of the state with the exact
-        derivatives at the piece ends, then the output rows at each sample's phase."""
+        """
+        Return the channels (n_ch, n) at sample phases.
+
+        Cubic Hermite of the state with the exact derivatives at the piece ends, then the
+        output rows at each sample's phase.
+        """
         dyn, t0 = model.dyn, model.drive_torque
         n = len(self.contact)
         j = np.clip(np.searchsorted(self.phi, phase + SEARCH, side='right') - 1, 0, n - 1)
@@ -62,9 +85,13 @@ class Track:
 
 
 def linear_track(model: PeriodicModel, z0: np.ndarray, phi0: float):
-    """The LTV trajectory from z0 at phi0 to the end of the revolution, or None if the
+    """
+    Return the LTV trajectory to the end of the revolution, or None on contact loss.
+
+    The LTV trajectory from z0 at phi0 to the end of the revolution, or None if the
     mesh force would go negative on the way (contact loss: use the nonlinear one).
-    Returns (track, deviations at the nodes from the first full node on, its index)."""
+    Returns (track, deviations at the nodes from the first full node on, its index).
+    """
     i = model.interval_of(phi0)
     first = None
     if phi0 - model.nodes[i] > SNAP:            # start inside interval i
@@ -96,7 +123,10 @@ def linear_track(model: PeriodicModel, z0: np.ndarray, phi0: float):
 
 
 def nonlinear_track(model: PeriodicModel, z0: np.ndarray, phi_start: float) -> Track:
-    """Integrate the nonlinear model (N = max(0, k delta + cm delta')) from phi_start to
+    """
+    Integrate the nonlinear model from phi_start to the end of the revolution.
+
+    Integrate the nonlinear model (N = max(0, k delta + cm delta')) from phi_start to
     the end of the revolution.
 
     Teeth in contact: the interval propagators of the model; teeth apart: the free
@@ -159,5 +189,4 @@ def nonlinear_track(model: PeriodicModel, z0: np.ndarray, phi_start: float) -> T
         z, phi = z1, b
         i += 1
     return Track(np.array(phis), np.array(zs), np.array(modes, dtype=bool),
-                  np.array(tls), np.array(trs))
-
+                 np.array(tls), np.array(trs))

@@ -1,4 +1,19 @@
-"""Consistency checks across parameters, cheap enough for a set-parameters callback.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Consistency checks across parameters, cheap enough for a set-parameters callback.
 
 :func:`gear_vib_sim.physics.params.check_value` checks one value against its range; this module
 checks a whole set: the gear pair can be built (no interference, bores inside the root
@@ -19,7 +34,8 @@ __all__ = ['check_consistency', 'check_channels', 'check_anti_alias']
 
 
 def check_consistency(values: Mapping[str, Any], changed: set[str] | None = None) -> GearPair:
-    """Raise ParameterError naming a parameter if ``values`` cannot be simulated.
+    """
+    Raise ParameterError naming a parameter if ``values`` cannot be simulated.
 
     ``changed``: names being changed; when the Nyquist rule fails it names the changed one
     (speed or harmonics) so the reason points at what the user just did.
@@ -46,8 +62,12 @@ def check_consistency(values: Mapping[str, Any], changed: set[str] | None = None
 
 
 def check_anti_alias(values: Mapping[str, Any]) -> None:
-    """Raise ParameterError('anti_alias_cutoff_hz', ...) unless the anti-alias cutoff is 0
-    (off) or below the Nyquist frequency sample_rate_hz / 2."""
+    """
+    Check that the anti-alias cutoff is off or below the Nyquist frequency.
+
+    Raise ParameterError('anti_alias_cutoff_hz', ...) unless the anti-alias cutoff is 0
+    (off) or below the Nyquist frequency sample_rate_hz / 2.
+    """
     cutoff = values.get('anti_alias_cutoff_hz', 0.0)
     nyquist = values['sample_rate_hz'] / 2
     if cutoff and cutoff >= nyquist:
@@ -58,7 +78,7 @@ def check_anti_alias(values: Mapping[str, Any]) -> None:
 
 
 def check_channels(channels, known) -> list[str]:
-    """The channel list, each one known; raises ParameterError('channels', ...)."""
+    """Return the channel list, each one known; raises ParameterError('channels', ...)."""
     unknown = [c for c in channels if c not in known]
     if unknown:
         raise ParameterError('channels', f'unknown channel(s) {", ".join(unknown)}; known: '

@@ -1,4 +1,19 @@
-"""The vibration contract on std_msgs messages (see :mod:`gear_vib_sim.signal_processing.stream`).
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The vibration contract on std_msgs messages (see :mod:`gear_vib_sim.signal_processing.stream`).
 
 Building a ``Float64MultiArray`` in the contract's row-major layout, and reading one back
 into the fields the pure core takes.  Assigning a numpy array to ``data`` is slow in
@@ -19,9 +34,13 @@ __all__ = ['array_message', 'fields']
 
 def array_message(labels: Sequence[str], rows: np.ndarray,
                   samples_label: str = stream.SAMPLES_LABEL) -> Float64MultiArray:
-    """A Float64MultiArray in the vibration layout: ``rows`` (n, c) under ``labels`` (c),
+    """
+    Build a Float64MultiArray in the vibration layout.
+
+    A Float64MultiArray in the vibration layout: ``rows`` (n, c) under ``labels`` (c),
     ``samples_label`` on dim[0] (a :class:`~gear_vib_sim.signal_processing.stream.Stamp`'s
-    label for a stream, plain ``samples`` otherwise)."""
+    label for a stream, plain ``samples`` otherwise).
+    """
     rows = np.ascontiguousarray(rows, dtype=np.float64)
     n, c = rows.shape
     msg = Float64MultiArray()
@@ -33,6 +52,10 @@ def array_message(labels: Sequence[str], rows: np.ndarray,
 
 
 def fields(msg: Float64MultiArray) -> tuple:
-    """The message as the fields the core's decoder takes (labels, sizes, strides, offset,
-    data)."""
+    """
+    Return the message as the fields the core's decoder takes.
+
+    The message as the fields the core's decoder takes (labels, sizes, strides, offset,
+    data).
+    """
     return stream.fields_of(msg)

@@ -1,4 +1,19 @@
-"""The monitor node: gear condition indicators and alarms from a vibration stream.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The monitor node: gear condition indicators and alarms from a vibration stream.
 
     ros2 run gear_vib_sim monitor --ros-args -r __ns:=/gearbox_1 -p channel:=pinion_y_accel
     gear-vib monitor --ros-args --params-file config/monitor.yaml
@@ -153,15 +168,23 @@ class MonitorNode(Node):
 
     # -- input ----------------------------------------------------------------------------
     def _on_vibration(self, msg: Float64MultiArray) -> None:
-        """Process the message and whatever else is queued already: one executor wake-up
-        per batch (rclpy's executor costs about 0.5 ms per wake-up, more than the work)."""
+        """
+        Process the message and whatever else is queued already.
+
+        One executor wake-up per batch (rclpy's executor costs about 0.5 ms per wake-up, more
+        than the work).
+        """
         self.drain(first=msg)
 
     def drain(self, first: Float64MultiArray | None = None) -> None:
-        """Process the vibration messages already queued (from the callback, the timer
+        """
+        Process the vibration messages already queued as one batch.
+
+        Process the vibration messages already queued (from the callback, the timer
         and :func:`spin_batched`'s wake-ups without the executor) as one batch
         (:meth:`Monitor.on_messages`: the checks are done once for a clean batch); the
-        wall and ROS clocks are read once per batch."""
+        wall and ROS clocks are read once per batch.
+        """
         sub = self._sub
         batch = [] if first is None else [fields(first)]
         if first is not None:
@@ -177,8 +200,12 @@ class MonitorNode(Node):
             self._process(batch, time.monotonic(), self._now())
 
     def input_age_s(self) -> float:
-        """Seconds since the last vibration message taken arrived (DDS's receive time on
-        the system clock); 0 when not known (taken by the executor, or none yet)."""
+        """
+        Return the seconds since the last vibration message taken arrived.
+
+        Seconds since the last vibration message taken arrived (DDS's receive time on
+        the system clock); 0 when not known (taken by the executor, or none yet).
+        """
         if self._received_ns is None:
             return 0.0
         return max(time.time_ns() - self._received_ns, 0) * 1e-9
@@ -330,20 +357,24 @@ class MonitorNode(Node):
 
 def spin_batched(executor: SingleThreadedExecutor, node: MonitorNode,
                  period: float = WAKE_PERIOD_S, serve_s: float = SERVE_PERIOD_S) -> None:
-    """Spin with few wake-ups: the vibration messages queued meanwhile are taken in one go
-    (50 messages/s would cost one executor wake-up each otherwise).
+    """
+    Spin with few wake-ups.
+
+    The vibration messages queued meanwhile are taken in one go (50 messages/s would cost
+    one executor wake-up each otherwise).
 
     A wake-up takes the queued messages straight from the subscription (a few
     microseconds); only one per ``serve_s`` goes through the executor (timers, services
     such as set_parameters), since building the executor's wait set costs about 0.8 ms,
     more than the messages' processing.  The next wake-up is when the message completing
-    the next indicator update will have arrived (:func:`gear_vib_sim.signal_processing.realtime.
-    arrival_delay_s`, from :meth:`WindowEngine.stream_time_to_update` and the arrival of
-    the last message) if that is within ``2 * period``, else ``period`` later: about one
-    wake-up per update, and batching adds little to an alarm's latency.  The executor's
-    pass waits for such a wake-up instead of waking the process on its own (each wake-up
-    from sleep costs about as much again as the work it does, measured: caches gone), so
-    a service waits at most ``serve_s + 2 * period``.
+    the next indicator update will have arrived
+    (:func:`gear_vib_sim.signal_processing.realtime.arrival_delay_s`, from
+    :meth:`WindowEngine.stream_time_to_update` and the arrival of the last message) if
+    that is within ``2 * period``, else ``period`` later: about one wake-up per update,
+    and batching adds little to an alarm's latency.  The executor's pass waits for such a
+    wake-up instead of waking the process on its own (each wake-up from sleep costs about
+    as much again as the work it does, measured: caches gone), so a service waits at most
+    ``serve_s + 2 * period``.
     """
     next_serve = time.monotonic()
     while node.context.ok():

@@ -1,4 +1,19 @@
-"""ROS 2 parameters from the parameter contract (:mod:`gear_vib_sim.physics.params`).
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+ROS 2 parameters from the parameter contract (:mod:`gear_vib_sim.physics.params`).
 
 Builds each ``ParameterDescriptor`` (description with unit, inclusive range, read_only) from
 a :class:`~gear_vib_sim.physics.params.ParamSpec`, declares them on a node, and turns the
@@ -22,7 +37,7 @@ __all__ = ['descriptor', 'declare_specs', 'plain', 'changes_of', 'result', 'chec
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    """The ROS descriptor of one spec: description and unit, range, read_only."""
+    """Return the ROS descriptor of one spec: description and unit, range, read_only."""
     text = spec.description
     if spec.unit not in ('', '-', '1'):
         text += f' Unit: {spec.unit}.'
@@ -47,9 +62,13 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
 
 def declare_specs(node: Node, specs: Iterable[ParamSpec],
                   defaults: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """Declare every spec on ``node`` (command-line and file overrides apply) and return
+    """
+    Declare every spec on ``node`` and return the checked values.
+
+    Declare every spec on ``node`` (command-line and file overrides apply) and return
     the values, each checked with :func:`check_value` (so NaN or a bad list is refused
-    at start-up as well)."""
+    at start-up as well).
+    """
     values: dict[str, Any] = {}
     for spec in specs:
         default = (defaults or {}).get(spec.name, spec.default)
@@ -59,7 +78,7 @@ def declare_specs(node: Node, specs: Iterable[ParamSpec],
 
 
 def plain(value: Any) -> Any:
-    """A parameter value as plain Python (arrays and tuples as lists)."""
+    """Return a parameter value as plain Python (arrays and tuples as lists)."""
     if isinstance(value, tuple) or (hasattr(value, 'tolist') and not isinstance(value, str)):
         return list(value)
     return value
@@ -76,15 +95,19 @@ def check_changes(changes: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def result(error: ParameterError | None = None) -> SetParametersResult:
-    """A SetParametersResult: successful, or not with the error as the reason."""
+    """Return a SetParametersResult: successful, or not with the error as the reason."""
     if error is None:
         return SetParametersResult(successful=True)
     return SetParametersResult(successful=False, reason=f'{error.name}: {error.reason}')
 
 
 def validated(check: Callable[[], Any]) -> SetParametersResult:
-    """The on-set callback's answer: run ``check`` (raises ParameterError on bad input)
-    and turn its verdict into a SetParametersResult (the reason names the parameter)."""
+    """
+    Return the on-set callback's answer for ``check``.
+
+    The on-set callback's answer: run ``check`` (raises ParameterError on bad input)
+    and turn its verdict into a SetParametersResult (the reason names the parameter).
+    """
     try:
         check()
     except ParameterError as err:
@@ -93,7 +116,8 @@ def validated(check: Callable[[], Any]) -> SetParametersResult:
 
 
 def coerce_types(specs: Mapping[str, ParamSpec]) -> Callable[[list[Parameter]], list[Parameter]]:
-    """A pre-set callback that keeps every parameter of ``specs`` in its declared type.
+    """
+    Return a pre-set callback that keeps every parameter of ``specs`` in its declared type.
 
     An INTEGER value for a floating-point parameter becomes a DOUBLE (``ros2 param set
     NODE load_torque_nm 5`` sends an integer); a DOUBLE with a whole value for an integer

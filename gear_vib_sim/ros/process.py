@@ -1,4 +1,19 @@
-"""Process-level tuning of a node: BLAS threads and the heap.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Process-level tuning of a node: BLAS threads and the heap.
 
 Both are called by the nodes' ``main()`` before they spin.  They change how the process
 uses the machine, never what it computes.
@@ -35,12 +50,15 @@ _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3     # glibc's mallopt parameters (
 
 
 def keep_freed_memory(trim_bytes: int = 64 << 20, mmap_bytes: int = 16 << 20) -> bool:
-    """Let glibc keep freed heap memory for reuse (``mallopt``; False where there is no
-    glibc).  The indicator updates allocate and free a few MB of numpy temporaries ten
-    times a second; by default glibc returns the top of the heap to the system each time
-    and the next update faults the pages in again (several hundred page faults a second
-    in the node, measured).  The heap now keeps up to ``trim_bytes`` free, and blocks
-    below ``mmap_bytes`` come from the heap, not from their own mapping."""
+    """
+    Let glibc keep freed heap memory for reuse (``mallopt``; False where there is no glibc).
+
+    The indicator updates allocate and free a few MB of numpy temporaries ten times a
+    second; by default glibc returns the top of the heap to the system each time and the
+    next update faults the pages in again (several hundred page faults a second in the
+    node, measured).  The heap now keeps up to ``trim_bytes`` free, and blocks below
+    ``mmap_bytes`` come from the heap, not from their own mapping.
+    """
     try:
         libc = ctypes.CDLL('libc.so.6')
         mallopt = libc.mallopt

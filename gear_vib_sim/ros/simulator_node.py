@@ -1,13 +1,29 @@
-"""The simulator node: real-time synthetic gear vibration on ROS 2.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The simulator node: real-time synthetic gear vibration on ROS 2.
 
     ros2 run gear_vib_sim simulator --ros-args --params-file config/gear_pair.yaml
     gear-vib simulator --ros-args -p crack_depth_m:=1e-3 -p crack_length_m:=0.012
 
 Runs :class:`gear_vib_sim.physics.Simulator` against the wall clock and publishes
 
-* ``vibration`` (std_msgs/Float64MultiArray): one block of ``publish_period_s`` per
-  message, samples in rows, channels in columns (contract: :mod:`gear_vib_sim.signal_processing.stream`);
-  sensor-data QoS, or reliable with ``reliable:=true``;
+* ``vibration`` (std_msgs/Float64MultiArray): one block of ``publish_period_s`` per message,
+  samples in rows, channels in columns (contract:
+  :mod:`gear_vib_sim.signal_processing.stream`); sensor-data QoS, or reliable with
+  ``reliable:=true``;
 * ``fault_state`` (std_msgs/Float64MultiArray, one row, same layout): the ground truth
   (crack size, cracked tooth, speed, load) every ``fault_state_period_s`` and on every
   change; reliable, transient-local, so a late subscriber gets the current state.
@@ -34,6 +50,7 @@ import time
 from typing import Any
 
 import numpy as np
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
@@ -61,6 +78,8 @@ FAULT_STATE_FIELDS = ('time_s', 'crack_length_m', 'crack_depth_m', 'crack_depth_
 ALWAYS = ('time_s', layout.SHAFT)
 MAX_MESSAGES_PER_TICK = 25        # computed per producer wake-up (then a switch check)
 MAX_AHEAD_MESSAGES = 50           # computed ahead at most, whatever produce_ahead_s says
+ACK_LIMIT = MAX_AHEAD_MESSAGES - 5    # reliable: most messages a reader may not have acked
+HELD_WARNING_S = 2.0              # reliable: warn when messages wait this long for a reader
 
 
 class SimulatorNode(Node):
@@ -113,6 +132,9 @@ class SimulatorNode(Node):
         self._fault_next: dict | None = None
         self._fault_values = dict(self._model_values)    # in effect at the published end
         self.messages_published = 0
+        self._reliable = bool(run['reliable'])
+        self._unacked = 0                  # published since the readers last acknowledged
+        self._held_since: float | None = None
         self.lateness = Lateness()         # publish time minus due time, per message
         self.add_pre_set_parameters_callback(coerce_types(ALL_SPECS))
         self.add_on_set_parameters_callback(self._on_set)
@@ -136,20 +158,28 @@ class SimulatorNode(Node):
 
     # -- timing -------------------------------------------------------------------------
     def _stamp(self, first_index: int) -> layout.Stamp:
-        """The exact time stamp of a block starting at sample ``first_index``."""
+        """Return the exact time stamp of a block starting at sample ``first_index``."""
         return layout.Stamp(self._t0_ns, int(first_index), self._sim.sample_rate)
 
     def _samples_per_message(self) -> int:
         return max(1, round(self._values['publish_period_s'] * self._sim.sample_rate))
 
     def _message_wall_s(self) -> float:
-        """Wall-clock duration of one message (the publish period at this real-time
-        factor): a message later than this is a period late."""
+        """
+        Return the wall-clock duration of one message.
+
+        The publish period at this real-time factor: a message later than this is a period
+        late.
+        """
         return self._values['publish_period_s'] / self._values['real_time_factor']
 
     def timing_summary(self) -> str:
-        """One line: messages published and how late they went out against their due
-        time (logged at shutdown; the bench reads it)."""
+        """
+        Return one line: messages published and how late they went out.
+
+        One line: messages published and how late they went out against their due
+        time (logged at shutdown; the bench reads it).
+        """
         lat, per = self.lateness, self._message_wall_s()
         return (f'timing: {lat.count} messages; publish lateness median '
                 f'{lat.percentile(50) * 1e3:.2f} ms, p99 {lat.percentile(99) * 1e3:.2f} ms, '
@@ -157,8 +187,12 @@ class SimulatorNode(Node):
                 f'{lat.over_limit}')
 
     def _tick_period(self) -> float:
-        """Wall-clock timer period: a quarter of a message's wall duration (a message goes
-        out at most that late), between 2 and 20 ms; each tick sends what is due."""
+        """
+        Return the wall-clock timer period.
+
+        A quarter of a message's wall duration (a message goes out at most that late), between
+        2 and 20 ms; each tick sends what is due.
+        """
         period = self._values['publish_period_s'] / self._values['real_time_factor'] / 4
         return min(max(period, 0.002), 0.02)
 
@@ -168,9 +202,12 @@ class SimulatorNode(Node):
             due = self._pacer.due(time.monotonic())
         q = self._ready_q
         while q and q[0][0] <= due:
+            if self._reliable and not self._may_publish():
+                break
             n_end, msg, fault = q.popleft()
             self._pub.publish(msg)
             self.messages_published += 1
+            self._unacked += 1
             self._published = n_end
             with self._lock:
                 late = time.monotonic() - self._pacer.due_at(n_end)
@@ -180,10 +217,39 @@ class SimulatorNode(Node):
                 self._publish_fault_state(n_end - msg.layout.dim[0].size)
             self._grow_crack()
 
+    def _may_publish(self) -> bool:
+        """
+        Tell whether the next message may go out (reliable QoS: no message is lost).
+
+        The writer keeps the last MAX_AHEAD_MESSAGES messages for its readers; a reader
+        further behind would lose the oldest.  So once ACK_LIMIT messages are not yet
+        acknowledged by every reader, the next ones wait (in the queue, without blocking
+        the executor) until they are: a reader that cannot keep up slows the stream down
+        instead of losing messages.  The held messages go out late; their stamps do not
+        change.  With no reader, nothing waits.
+        """
+        if self._unacked and self._pub.wait_for_all_acked(Duration(seconds=0)):
+            self._unacked = 0
+            self._held_since = None
+        if self._unacked < ACK_LIMIT:
+            return True
+        now = time.monotonic()
+        if self._held_since is None:
+            self._held_since = now
+        elif now - self._held_since > HELD_WARNING_S:
+            self.get_logger().warning(
+                f'vibration held back for {now - self._held_since:.1f} s: a reliable reader '
+                'has not acknowledged the last messages', throttle_duration_sec=10.0)
+        return False
+
     # -- the producer thread -----------------------------------------------------------------
     def _produce_period(self) -> float:
-        """Producer wake-up period: a quarter of the time computed ahead (it never runs
-        dry between two wake-ups), at least the timer's, at most 50 ms."""
+        """
+        Return the producer wake-up period.
+
+        A quarter of the time computed ahead (it never runs dry between two wake-ups), at least
+        the timer's, at most 50 ms.
+        """
         ahead = self._values['produce_ahead_s']
         return min(max(self._tick_period(), ahead / 4), 0.05)
 
@@ -197,9 +263,12 @@ class SimulatorNode(Node):
                 behind = False
 
     def _produce(self) -> bool:
-        """Compute the messages due within produce_ahead_s (at most MAX_AHEAD_MESSAGES
-        ahead); switch in a prepared model change between two of them.  True if it
-        stopped at MAX_MESSAGES_PER_TICK with more due (then it runs again at once)."""
+        """
+        Compute the messages due within produce_ahead_s (at most MAX_AHEAD_MESSAGES ahead).
+
+        Switch in a prepared model change between two of them.  True if it stopped at
+        MAX_MESSAGES_PER_TICK with more due (then it runs again at once).
+        """
         self._switch_if_prepared()
         self._submit()
         spm = self._samples_per_message()
@@ -208,7 +277,10 @@ class SimulatorNode(Node):
             now = time.monotonic()
             due = self._pacer.due(now)
             ahead = self._pacer.due(now + v['produce_ahead_s']) - due
-        target = due + min(ahead, MAX_AHEAD_MESSAGES * spm)
+        # at most MAX_AHEAD_MESSAGES ahead of what is due and of what went out (a reliable
+        # reader may hold the stream back)
+        target = min(due + min(ahead, MAX_AHEAD_MESSAGES * spm),
+                     self._published + MAX_AHEAD_MESSAGES * spm)
         made = 0
         while self._produced + spm <= target and made < MAX_MESSAGES_PER_TICK:
             block = self._sim.step(spm)
@@ -312,7 +384,7 @@ class SimulatorNode(Node):
         self._submit()
 
     def _published_s(self) -> float:
-        """Simulated time of the next sample to publish, s."""
+        """Return the simulated time of the next sample to publish, s."""
         return self._published / self._sim.sample_rate
 
     def _grow_crack(self) -> None:
@@ -331,8 +403,12 @@ class SimulatorNode(Node):
 
     # -- fault state --------------------------------------------------------------------
     def _publish_fault_state(self, at_sample: int | None = None) -> None:
-        """The fault state in effect at the published end of the stream (or from sample
-        ``at_sample`` on, when a change reaches it)."""
+        """
+        Publish the fault state in effect at the published end of the stream.
+
+        The fault state in effect at the published end of the stream (or from sample
+        ``at_sample`` on, when a change reaches it).
+        """
         v = self._fault_values
         n = self._published if at_sample is None else at_sample
         row = {

@@ -1,4 +1,19 @@
-"""A client of a running simulator and monitor: their outputs as plain Python values.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+A client of a running simulator and monitor: their outputs as plain Python values.
 
 The ROS side of ``gear-vib demo`` (:mod:`gear_vib_sim.apps.demo` is a pure front-end).
 """
@@ -36,7 +51,8 @@ def _level(level: Any) -> int:
 
 
 class MonitorView:
-    """A client of a running simulator and monitor: their outputs as plain Python values.
+    """
+    A client of a running simulator and monitor: their outputs as plain Python values.
 
     The ROS side of ``gear-vib demo`` (:mod:`gear_vib_sim.apps.demo` is a pure front-end).
     Subscribes in ``namespace`` to ``fault_state`` (full labels: ``crack_length_m``, ...),
@@ -82,8 +98,12 @@ class MonitorView:
 
     def set_parameters(self, node_name: str, values: dict[str, float],
                        timeout_s: float = 5.0) -> str:
-        """Set DOUBLE parameters of ``<namespace>/<node_name>`` in one SetParameters call
-        (as ``ros2 param set`` does); returns '' on success, else the reason."""
+        """
+        Set DOUBLE parameters of ``<namespace>/<node_name>`` in one SetParameters call.
+
+        Set DOUBLE parameters of ``<namespace>/<node_name>`` in one SetParameters call
+        (as ``ros2 param set`` does); returns '' on success, else the reason.
+        """
         client = self.node.create_client(SetParameters,
                                          f'{self.ns}/{node_name}/set_parameters')
         try:

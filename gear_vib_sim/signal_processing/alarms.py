@@ -1,4 +1,19 @@
-"""Alarm logic for gear condition indicators: thresholds, baselines, state machines.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Alarm logic for gear condition indicators: thresholds, baselines, state machines.
 
 One :class:`IndicatorAlarm` watches one indicator (FM4, NA4, RMS, ...): it turns a stream of
 ``(value, t)`` into a level OK / WARN / ERROR, with
@@ -13,7 +28,7 @@ One :class:`IndicatorAlarm` watches one indicator (FM4, NA4, RMS, ...): it turns
 * runtime changes of the whole spec, validated first (:meth:`IndicatorAlarm.set_spec`).
 
 :class:`AlarmBank` holds one alarm per indicator.  Practice behind the defaults:
-``../shared/guides/monitoring.md``, section "Alarms as practitioners set them".
+``docs/monitor.md``, section "Alarm logic".
 
 Levels are an IntEnum whose values match diagnostic_msgs/DiagnosticStatus (OK 0, WARN 1,
 ERROR 2, STALE 3), so a node can copy them into a message; no ROS import here.  Times are
@@ -78,7 +93,8 @@ def _number(field: str, value: Any, allow_none: bool = False) -> float | None:
 
 @dataclass(frozen=True)
 class ThresholdSpec:
-    """Thresholds and timing of one indicator's alarm.  Validated on construction.
+    """
+    Thresholds and timing of one indicator's alarm.  Validated on construction.
 
     Limits (``warn``, ``error``; either may be None, not both):
 
@@ -170,7 +186,8 @@ class ThresholdSpec:
         object.__setattr__(self, 'baseline_windows', int(n))
 
     def with_changes(self, changes: Mapping[str, Any]) -> ThresholdSpec:
-        """A new, validated spec with some fields changed (no side effects).
+        """
+        Return a new, validated spec with some fields changed (no side effects).
 
         Raises :class:`SpecError` naming the field for an unknown field, a name change or
         a bad value.  Suitable for a ROS on-set-parameters callback (validate only).
@@ -186,7 +203,8 @@ class ThresholdSpec:
 
 
 class BaselineLearner:
-    """Learn a healthy baseline: the first ``n_windows`` valid values, then frozen.
+    """
+    Learn a healthy baseline: the first ``n_windows`` valid values, then frozen.
 
     Frozen statistics: ``median``, ``mad`` (median absolute deviation from the median) and
     ``sigma = 1.4826 * mad``; ``nan`` while learning.  Non-finite values are ignored.
@@ -235,7 +253,8 @@ class BaselineLearner:
 
 @dataclass(frozen=True)
 class Transition:
-    """One level change of one alarm.
+    """
+    One level change of one alarm.
 
     ``reason``: ``'raise'`` (``limit`` = the set limit of the new level), ``'clear'``
     (``limit`` = the clearing threshold, limit -/+ deadband, of the level left), ``'stale'``
@@ -252,7 +271,8 @@ class Transition:
 
 
 class IndicatorAlarm:
-    """The alarm state machine of one indicator (see :class:`ThresholdSpec`).
+    """
+    The alarm state machine of one indicator (see :class:`ThresholdSpec`).
 
     :meth:`update` and :meth:`check` return ``(level, transition)``, ``transition`` being
     a :class:`Transition` exactly when the level changed, else None.
@@ -299,12 +319,16 @@ class IndicatorAlarm:
 
     @property
     def learning(self) -> bool:
-        """True while a relative spec waits for its baseline."""
+        """Return True while a relative spec waits for its baseline."""
         return self.spec.mode == 'relative' and not self.baseline.frozen
 
     # -- limits ---------------------------------------------------------------------
     def limit(self, level: Level) -> float | None:
-        """The set limit of WARN or ERROR under the current spec and baseline (None: off)."""
+        """
+        Return the set limit of a level.
+
+        The set limit of WARN or ERROR under the current spec and baseline (None: off).
+        """
         s = self.spec
         raw = s.warn if level == Level.WARN else s.error if level == Level.ERROR else None
         if raw is None:
@@ -320,7 +344,7 @@ class IndicatorAlarm:
         return m + raw * sigma if s.direction == 'above' else m - raw * sigma
 
     def clear_limit(self, level: Level) -> float | None:
-        """The threshold below (above, for 'below') which ``level`` clears."""
+        """Return the threshold below (above, for 'below') which ``level`` clears."""
         lim = self.limit(level)
         if lim is None:
             return None
@@ -436,7 +460,8 @@ class IndicatorAlarm:
 
     # -- configuration --------------------------------------------------------------
     def set_spec(self, spec: ThresholdSpec | Mapping[str, Any]) -> ThresholdSpec:
-        """Replace the spec (a whole :class:`ThresholdSpec` or a mapping of changed fields).
+        """
+        Replace the spec (a whole :class:`ThresholdSpec` or a mapping of changed fields).
 
         Validates first: on a bad value raises :class:`SpecError` (a ValueError) whose
         message starts with the field name, and changes nothing.  Returns the new spec.

@@ -1,7 +1,21 @@
-"""Gear condition indicators of vibration blocks: the pure numerical core.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
-What is here (definitions: ``../shared/guides/monitoring.md``; paper: Chen & Shao 2011,
-digest in ``../shared/paper/DATA.md``, section "Indicators"):
+"""
+Gear condition indicators of vibration blocks: the pure numerical core.
+
+What is here (definitions: ``docs/monitor.md``, section "Indicators"; paper: Chen & Shao 2011):
 
 * statistical indicators of a block: :func:`rms` (paper Eq. 23), :func:`kurtosis` (Eq. 24),
   :func:`crest_factor`, :func:`standardized_moment`;
@@ -81,7 +95,8 @@ def _centre(a: FloatArray) -> tuple[float, FloatArray]:
 
 # -- statistical indicators (paper Eqs. 23-24) -----------------------------------------
 def rms(x: ArrayLike) -> float:
-    """Root mean square about the mean, ``sqrt(mean((x - xbar)^2))`` (paper Eq. 23).
+    """
+    Root mean square about the mean, ``sqrt(mean((x - xbar)^2))`` (paper Eq. 23).
 
     Note that this is the standard deviation (population form), as in the paper: a DC
     offset does not count.
@@ -92,7 +107,8 @@ def rms(x: ArrayLike) -> float:
 
 
 def standardized_moment(x: ArrayLike, order: int) -> float:
-    """``m_k / m_2^(k/2)`` with ``m_k = mean((x - xbar)^k)`` (monitoring.md, "Indicators").
+    """
+    ``m_k / m_2^(k/2)`` with ``m_k = mean((x - xbar)^k)`` (docs/monitor.md, "Indicators").
 
     Equal to ``N^(k/2 - 1) sum d^k / (sum d^2)^(k/2)`` with ``d = x - xbar``; computed on
     ``d / sqrt(m_2)`` so large values cannot overflow.  Scale free.  ``nan`` when the
@@ -123,7 +139,8 @@ def _int_power(z: FloatArray, k: int) -> FloatArray:
 
 
 def kurtosis(x: ArrayLike) -> float:
-    """Kurtosis ``m4 / m2^2 = N sum d^4 / (sum d^2)^2`` (paper Eq. 24; not the excess form).
+    """
+    Kurtosis ``m4 / m2^2 = N sum d^4 / (sum d^2)^2`` (paper Eq. 24; not the excess form).
 
     3 for Gaussian noise, 1.5 for a sine.  A zero variance (constant block, noise-free
     simulation of a residual) returns ``nan``.
@@ -132,9 +149,10 @@ def kurtosis(x: ArrayLike) -> float:
 
 
 def crest_factor(x: ArrayLike, centre: bool = False) -> float:
-    """Crest factor ``max|x| / RMS`` (monitoring.md; sqrt 2 for a sine).
+    """
+    Crest factor ``max|x| / RMS`` (docs/monitor.md; sqrt 2 for a sine).
 
-    RMS is about the mean (:func:`rms`), as monitoring.md defines it, while the peak is of
+    RMS is about the mean (:func:`rms`), as docs/monitor.md defines it, while the peak is of
     ``x`` itself: for a zero-mean vibration signal that is the textbook crest factor.  A
     signal with a DC offset (a displacement under static load) inflates it; pass
     ``centre=True`` to use ``max|x - xbar|`` instead.  ``nan`` for a zero RMS.
@@ -158,7 +176,8 @@ _LOBE_BINS = {'hft90d': 5.0, 'flattop': 5.0, 'hann': 2.0, 'boxcar': 1.0}
 
 
 def window(name: str, n: int) -> FloatArray:
-    """A periodic (DFT-even) window of ``n`` points.
+    """
+    Return a periodic (DFT-even) window of ``n`` points.
 
     ``'hft90d'`` (default elsewhere, :data:`HFT90D`), ``'flattop'`` (scipy's 5-term flat
     top, 0.01 dB), ``'hann'`` (up to 1.4 dB scalloping) or ``'boxcar'`` (none).
@@ -173,7 +192,8 @@ def window(name: str, n: int) -> FloatArray:
 
 
 class LineAmplitudes:
-    """Peak amplitudes of chosen spectral lines of blocks of a fixed length.
+    """
+    Peak amplitudes of chosen spectral lines of blocks of a fixed length.
 
     The windowed DFT is evaluated exactly at each requested frequency (not at the FFT bins)
     by one matrix product with a precomputed matrix of windowed cosines and sines, and
@@ -209,7 +229,8 @@ class LineAmplitudes:
 
     @staticmethod
     def _windowed_basis(f: FloatArray, fs: float, w: FloatArray, chunk: int = 128) -> FloatArray:
-        """Rows ``w cos(2 pi f n / fs)`` then ``w sin(...)``, shape (2L, N).
+        """
+        Rows ``w cos(2 pi f n / fs)`` then ``w sin(...)``, shape (2L, N).
 
         ``exp(i w n)`` is built as ``exp(i w q chunk) * exp(i w r)`` with ``n = q chunk + r``:
         L (N / chunk + chunk) complex exponentials instead of 2 L N sines and cosines (ten
@@ -229,7 +250,7 @@ class LineAmplitudes:
 
     @property
     def resolution_hz(self) -> float:
-        """The bin spacing ``fs / N`` of the block."""
+        """Return the bin spacing ``fs / N`` of the block."""
         return self.sample_rate_hz / self.n_samples
 
     @property
@@ -260,7 +281,8 @@ def line_amplitudes(x: ArrayLike, sample_rate_hz: float, freqs_hz: ArrayLike,
 
 def sideband_frequencies(mesh_hz: float, shaft_hz: float, harmonics: Sequence[int],
                          n_sidebands: int) -> FloatArray:
-    """Table of ``h fm + k fs``: row per harmonic ``h``, column ``k + n`` for k = -n..n.
+    """
+    Table of ``h fm + k fs``: row per harmonic ``h``, column ``k + n`` for k = -n..n.
 
     The centre column (``k = 0``) is the mesh harmonic itself; ``fs`` is the rotation
     frequency of the shaft whose sidebands are wanted (the pinion's for a cracked pinion).
@@ -280,7 +302,8 @@ def sideband_orders(teeth: int, harmonics: Sequence[int], n_sidebands: int) -> N
 # -- time-synchronous average ----------------------------------------------------------
 @dataclass(frozen=True)
 class TSA:
-    """A time-synchronous average: one revolution, ``points_per_rev`` points.
+    """
+    A time-synchronous average: one revolution, ``points_per_rev`` points.
 
     Point ``j`` is at pinion angle ``2 pi j / P`` (mod 2 pi), so shaft order ``m`` is rFFT
     bin ``m``.  ``first_rev`` is the index ``r`` of the first revolution averaged
@@ -311,7 +334,10 @@ def _lerp(a: FloatArray, x: FloatArray, theta: FloatArray) -> FloatArray:
 
 
 def _bspline3(coef: FloatArray, pos: FloatArray) -> FloatArray:
-    """Cubic B-spline with coefficients ``coef`` (unit knot spacing) at positions ``pos``
+    """
+    Evaluate the cubic B-spline with coefficients ``coef`` at positions ``pos``.
+
+    Cubic B-spline with coefficients ``coef`` (unit knot spacing) at positions ``pos``
     with 1 <= pos <= coef.size - 3 (what ndimage.map_coordinates(order=3) computes, here
     vectorised, ~3x faster for a 1-D signal).
 
@@ -362,7 +388,8 @@ def _resample(x: FloatArray, a: FloatArray, r_first: int, r_end: int, points: in
 def resample_revolutions(x: ArrayLike, angle_rad: ArrayLike, points_per_rev: int = 2048,
                          method: str = 'cubic',
                          max_rev: int | None = None) -> tuple[FloatArray, int]:
-    """Resample every complete revolution of a record to ``points_per_rev`` angles.
+    """
+    Resample every complete revolution of a record to ``points_per_rev`` angles.
 
     Revolution ``r`` spans pinion angles ``[2 pi r, 2 pi (r + 1))`` and point ``j`` of it is
     at ``2 pi (r + j / P)``: the revolutions are locked to the angle origin, so records
@@ -399,7 +426,8 @@ def resample_revolutions(x: ArrayLike, angle_rad: ArrayLike, points_per_rev: int
 
 def tsa_from_angle(x: ArrayLike, angle_rad: ArrayLike, points_per_rev: int = 2048,
                    method: str = 'cubic') -> TSA:
-    """Time-synchronous average of every complete revolution (:func:`resample_revolutions`).
+    """
+    Time-synchronous average of every complete revolution (:func:`resample_revolutions`).
 
     Components locked to the shaft keep their amplitude; the rest (noise, the other gear's
     orders when not commensurate) falls as ``1 / sqrt(M)`` in RMS.
@@ -409,7 +437,8 @@ def tsa_from_angle(x: ArrayLike, angle_rad: ArrayLike, points_per_rev: int = 204
 
 
 def angle_from_pulses(pulse_positions: ArrayLike, n_samples: int) -> FloatArray:
-    """Unwrapped shaft angle per sample from once-per-revolution pulses.
+    """
+    Unwrapped shaft angle per sample from once-per-revolution pulses.
 
     ``pulse_positions``: increasing sample positions of the pulses (fractional positions
     allowed, e.g. from an interpolated tach edge).  The angle is 0 at the first pulse,
@@ -431,7 +460,8 @@ def angle_from_pulses(pulse_positions: ArrayLike, n_samples: int) -> FloatArray:
 
 def tsa_from_pulses(x: ArrayLike, pulse_positions: ArrayLike, points_per_rev: int = 2048,
                     method: str = 'cubic') -> TSA:
-    """TSA of the revolutions between consecutive once-per-revolution pulses.
+    """
+    TSA of the revolutions between consecutive once-per-revolution pulses.
 
     Revolution 0 starts at the first pulse; only revolutions that end by the last pulse are
     used (no extrapolated speed).  See :func:`angle_from_pulses`.
@@ -444,7 +474,8 @@ def tsa_from_pulses(x: ArrayLike, pulse_positions: ArrayLike, points_per_rev: in
 
 
 class RollingTSA:
-    """Streaming TSA over the last ``n_revs`` complete revolutions.
+    """
+    Streaming TSA over the last ``n_revs`` complete revolutions.
 
     :meth:`push` takes blocks of samples with their pinion angles (any block length, the
     revolutions need not align with blocks); samples of an unfinished revolution are kept
@@ -484,7 +515,7 @@ class RollingTSA:
 
     @property
     def n_stored(self) -> int:
-        """Number of revolutions in the window (at most ``n_revs``)."""
+        """Return the number of revolutions in the window (at most ``n_revs``)."""
         return min(self._count, self.n_revs)
 
     @property
@@ -535,14 +566,14 @@ class RollingTSA:
         return done
 
     def revolutions(self) -> FloatArray:
-        """The stored revolutions, oldest first, shape (n_stored, P)."""
+        """Return the stored revolutions, oldest first, shape (n_stored, P)."""
         k = self.n_stored
         if k < self.n_revs:
             return self._ring[:k].copy()
         return np.roll(self._ring, -self._pos, axis=0)
 
     def tsa(self) -> TSA | None:
-        """The average of the stored revolutions, or None before the first one."""
+        """Return the average of the stored revolutions, or None before the first one."""
         k = self.n_stored
         if k == 0:
             return None
@@ -550,7 +581,8 @@ class RollingTSA:
 
 
 def order_amplitudes(tsa: ArrayLike) -> FloatArray:
-    """Peak amplitude per shaft order of a one-revolution TSA (rFFT bin m = order m).
+    """
+    Peak amplitude per shaft order of a one-revolution TSA (rFFT bin m = order m).
 
     ``2 |X_m| / P`` for 0 < m < P/2, ``|X_m| / P`` at m = 0 and at m = P/2.  Exact for the
     shaft-locked components: no window, no leakage.
@@ -566,7 +598,8 @@ def order_amplitudes(tsa: ArrayLike) -> FloatArray:
 # -- regular / residual / difference ---------------------------------------------------
 @dataclass(frozen=True)
 class TSAComponents:
-    """The TSA split into its parts (all of length P, one revolution).
+    """
+    The TSA split into its parts (all of length P, one revolution).
 
     * ``regular``: DC, shaft orders 1..``n_shaft_orders`` and every mesh harmonic
       ``h Z`` (h >= 1, up to the Nyquist order P/2);
@@ -588,8 +621,11 @@ class TSAComponents:
 @functools.lru_cache(maxsize=32)
 def _order_masks(points: int, teeth: int, n_shaft_orders: int,
                  difference_sidebands: int) -> tuple[NDArray, NDArray]:
-    """Bins of the regular signal and of the first-order sidebands (cached: a monitor
-    asks for the same ones every update; the arrays are read-only)."""
+    """
+    Return the bins of the regular signal and of the first-order sidebands.
+
+    Cached: a monitor asks for the same ones every update; the arrays are read-only.
+    """
     nb = points // 2 + 1
     orders = np.arange(nb)
     regular = (orders == 0) | ((orders % teeth) == 0) | (orders <= n_shaft_orders)
@@ -607,7 +643,8 @@ def _order_masks(points: int, teeth: int, n_shaft_orders: int,
 
 def decompose_tsa(tsa: ArrayLike, teeth: int, n_shaft_orders: int = 2,
                   difference_sidebands: int = 1) -> TSAComponents:
-    """Regular, residual and difference signals of a TSA (monitoring.md, "Signals").
+    """
+    Regular, residual and difference signals of a TSA (docs/monitor.md, "Definitions").
 
     Which residual: the classical one (Stewart; Zakrajsek et al. for NA4): TSA minus the
     regular signal, where regular = DC + shaft orders 1..``n_shaft_orders`` (default 2:
@@ -635,7 +672,8 @@ def decompose_tsa(tsa: ArrayLike, teeth: int, n_shaft_orders: int = 2,
 
 
 def method2_residual(cracked: ArrayLike, healthy: ArrayLike) -> FloatArray:
-    """"Method 2" residual (Wu, Zuo & Parey 2008, as used by the paper for Eqs. 23-24).
+    """
+    Return the "Method 2" residual (Wu, Zuo & Parey 2008, as used by the paper for Eqs. 23-24).
 
     The response of the cracked gear minus the response of the healthy gear at the same
     operating point, sample by sample (same start time, rate and speed).  Simulation only;
@@ -650,7 +688,8 @@ def method2_residual(cracked: ArrayLike, healthy: ArrayLike) -> FloatArray:
 
 # -- gear indicators -------------------------------------------------------------------
 def fm0(tsa: ArrayLike, teeth: int, n_harmonics: int | None = None) -> float:
-    """FM0 = peak-to-peak of the TSA / sum of the mesh-harmonic amplitudes (Stewart 1977).
+    """
+    FM0 = peak-to-peak of the TSA / sum of the mesh-harmonic amplitudes (Stewart 1977).
 
     Harmonics ``h = 1..n_harmonics`` of the mesh order ``Z`` (default: all up to the
     Nyquist order of the TSA).  Amplitudes are peak amplitudes, so a pure mesh sine gives
@@ -673,7 +712,8 @@ def fm4(difference: ArrayLike) -> float:
 
 
 def m6a(difference: ArrayLike) -> float:
-    """M6A = N^2 sum d^6 / (sum d^2)^3 of the difference signal (Martin 1989); 15 Gaussian.
+    """
+    M6A = N^2 sum d^6 / (sum d^2)^3 of the difference signal (Martin 1989); 15 Gaussian.
 
     Deviations ``d`` are about the mean (the same for a zero-mean difference signal).
     """
@@ -681,7 +721,8 @@ def m6a(difference: ArrayLike) -> float:
 
 
 def m8a(difference: ArrayLike) -> float:
-    """M8A = N^3 sum d^8 / (sum d^2)^4 of the difference signal (Martin 1989); 105 Gaussian.
+    """
+    M8A = N^3 sum d^8 / (sum d^2)^4 of the difference signal (Martin 1989); 105 Gaussian.
 
     The factor is N^3 (= m8 / m2^4), not N^2 as in two public codes.
     """
@@ -689,7 +730,8 @@ def m8a(difference: ArrayLike) -> float:
 
 
 class NA4History:
-    """NA4 with its run history kept incrementally (Zakrajsek, Townsend, Decker 1993).
+    """
+    NA4 with its run history kept incrementally (Zakrajsek, Townsend, Decker 1993).
 
     NA4 of record j = m4(residual_j) / (mean over records 1..j of m2(residual_i))^2, with
     m_k the central moments of one record (``mean((r - rbar)^k)``).  The current record is
@@ -736,7 +778,8 @@ def energy_ratio(difference: ArrayLike, regular: ArrayLike) -> float:
 
 def sideband_amplitudes(amplitudes: ArrayLike, teeth: int, harmonics: Sequence[int],
                         n_sidebands: int) -> FloatArray:
-    """Amplitudes ``A(h Z + k)`` from an order spectrum (:func:`order_amplitudes`).
+    """
+    Amplitudes ``A(h Z + k)`` from an order spectrum (:func:`order_amplitudes`).
 
     Same layout as :func:`sideband_frequencies`: row per harmonic, column ``k + n`` for
     k = -n..n (centre: the mesh harmonic).  Orders outside the spectrum give ``nan``.
@@ -750,7 +793,8 @@ def sideband_amplitudes(amplitudes: ArrayLike, teeth: int, harmonics: Sequence[i
 
 
 def sideband_energy_ratio(row: ArrayLike, n_sidebands: int = 6) -> float:
-    """SER = sum over k = 1..n of both sidebands / the centre line (Bently Nevada; n = 6).
+    """
+    SER = sum over k = 1..n of both sidebands / the centre line (Bently Nevada; n = 6).
 
     ``row``: amplitudes laid out as one row of :func:`sideband_amplitudes` or of
     :class:`LineAmplitudes` applied to :func:`sideband_frequencies` (odd length, centre =
@@ -777,7 +821,8 @@ def tsa_sideband_energy_ratio(amplitudes: ArrayLike, teeth: int, harmonic: int =
 # -- streaming moments -----------------------------------------------------------------
 @dataclass(frozen=True)
 class Moments:
-    """Count, mean and central power sums ``sum (x - mean)^p`` (p = 2, 3, 4) of a sample.
+    """
+    Count, mean and central power sums ``sum (x - mean)^p`` (p = 2, 3, 4) of a sample.
 
     Mergeable without loss (Pebay 2008, SAND2008-6212, Eqs. 3.1 and 2.1-2.2 for p <= 4):
     the merge of two blocks equals the statistics of their concatenation, so per-block
@@ -827,7 +872,7 @@ class Moments:
 
     @property
     def variance(self) -> float:
-        """Population variance ``sum2 / n`` (``nan`` if empty)."""
+        """Return the population variance ``sum2 / n`` (``nan`` if empty)."""
         return self.sum2 / self.n if self.n else _NAN
 
     @property
@@ -856,7 +901,8 @@ class Moments:
 
 
 class RollingMoments:
-    """Moments of the last ``n_blocks`` blocks, O(1) amortised merges per block.
+    """
+    Moments of the last ``n_blocks`` blocks, O(1) amortised merges per block.
 
     Blocks are never subtracted (that would be unstable): a two-stack sliding-window
     aggregation keeps, for the older blocks, suffix merges and, for the newer ones, a
@@ -903,7 +949,8 @@ class RollingMoments:
 # -- pipeline --------------------------------------------------------------------------
 @dataclass(frozen=True)
 class PipelineConfig:
-    """Settings of :class:`IndicatorPipeline` (defaults: the paper's pair, 51.2 kHz).
+    """
+    Settings of :class:`IndicatorPipeline` (defaults: the paper's pair, 51.2 kHz).
 
     ``shaft_hz`` is the nominal pinion rotation frequency (Table 2: 2000 rpm); the windows
     hold ``window_revs`` revolutions: ``round(window_revs fs / shaft_hz)`` samples for the
@@ -942,8 +989,12 @@ class PipelineConfig:
 
     @classmethod
     def from_params(cls, params: Mapping[str, object], **overrides: object) -> PipelineConfig:
-        """From the package parameters (``pinion_teeth``, ``pinion_speed_rpm``,
-        ``sample_rate_hz``; see :mod:`gear_vib_sim.physics.params`)."""
+        """
+        Build a configuration from the package parameters.
+
+        From the package parameters (``pinion_teeth``, ``pinion_speed_rpm``,
+        ``sample_rate_hz``; see :mod:`gear_vib_sim.physics.params`).
+        """
         kw: dict[str, object] = {}
         if 'pinion_teeth' in params:
             kw['teeth'] = int(params['pinion_teeth'])
@@ -969,7 +1020,8 @@ class PipelineConfig:
 
 @dataclass
 class IndicatorFrame:
-    """What one block produced.
+    """
+    What one block produced.
 
     ``scalars`` always holds every key; values not available yet are ``nan``.  Block keys:
     ``rms``, ``kurtosis``, ``crest_factor``; rolling window: ``rolling_rms``,
@@ -993,7 +1045,8 @@ _TSA_KEYS = ('fm0', 'fm4', 'm6a', 'm8a', 'na4', 'energy_ratio', 'ser', 'residual
 
 
 class IndicatorPipeline:
-    """The whole indicator set, block by block (the core of a monitoring node).
+    """
+    The whole indicator set, block by block (the core of a monitoring node).
 
     Per block: RMS, kurtosis and crest factor of the block; rolling moments over the
     window; flat-top line amplitudes of mesh harmonics and sidebands over the last window

@@ -1,4 +1,19 @@
-"""The monitor's pure core: input checks, rolling windows, indicators -> alarms.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The monitor's pure core: input checks, rolling windows, indicators -> alarms.
 
 :class:`Monitor` is everything the monitor node does except moving messages: it takes the
 fields of a ``vibration`` message (contract: :mod:`gear_vib_sim.signal_processing.stream`) and the
@@ -6,7 +21,7 @@ wall-clock time of its arrival, and gives back indicator frames, alarm transitio
 request, the content of the diagnostic statuses.  No ROS import: the node
 (:mod:`gear_vib_sim.ros.monitor_node`) only converts to and from messages.
 
-Pieces (definitions of the indicators: ``../shared/guides/monitoring.md``):
+Pieces (definitions of the indicators: ``docs/monitor.md``):
 
 * :class:`InputChecker`: every way a stream can go wrong (wrong layout, a missing channel,
   NaN or Inf samples, a gap in the time channel, an out-of-order or duplicated message, a
@@ -30,12 +45,12 @@ Pieces (definitions of the indicators: ``../shared/guides/monitoring.md``):
     of the 2 n amplitudes of harmonic h, ``ser`` the Sideband Energy Ratio of the first
     harmonic (sum of its min(n, 6) sidebands a side / its mesh amplitude).
 
-* alarms: one :class:`gear_vib_sim.signal_processing.alarms.IndicatorAlarm` per indicator whose group is
-  not 'disabled'; limits absolute or relative to a baseline learned over ``baseline_revs``
-  revolutions of updates; hysteresis and hold time as in :mod:`gear_vib_sim.signal_processing.alarms`.
-  Alarm times are the times of the vibration samples (the end of each window), so hold
-  times mean the same in a faster-than-real-time replay.  STALE is decided on the wall
-  clock: no usable message for ``stale_after_s``.
+* alarms: one :class:`gear_vib_sim.signal_processing.alarms.IndicatorAlarm` per indicator
+  whose group is not 'disabled'; limits absolute or relative to a baseline learned over
+  ``baseline_revs`` revolutions of updates; hysteresis and hold time as in
+  :mod:`gear_vib_sim.signal_processing.alarms`.  Alarm times are the times of the vibration
+  samples (the end of each window), so hold times mean the same in a faster-than-real-time
+  replay.  STALE is decided on the wall clock: no usable message for ``stale_after_s``.
 
 Pure module: numpy and the package's pure modules only.
 """
@@ -77,11 +92,11 @@ _RESYNC_BLOCKS = 3          # continuous blocks behind the stream that mean it r
 _MAX_BUFFER = 1 << 22       # raw samples kept at most (a crawling shaft)
 
 
-
 # -- windows and indicators ---------------------------------------------------------------
 @dataclass(frozen=True)
 class Frame:
-    """One indicator update: the window of revolutions ending at sample time ``t_s``.
+    """
+    One indicator update: the window of revolutions ending at sample time ``t_s``.
 
     ``values``: every indicator (:func:`indicator_names`), ``nan`` where undefined (a zero
     variance); ``sidebands``: amplitudes ``A(h Z + k)``, row per harmonic, column ``k + n``
@@ -127,8 +142,12 @@ class WindowEngine:
         return self._tsa.n_stored
 
     def push(self, t: np.ndarray, a: np.ndarray, x: np.ndarray) -> Frame | None:
-        """Add a checked block (times, increasing shaft angles, samples): a frame when an
-        update is due."""
+        """
+        Add a checked block; return a frame when an update is due.
+
+        Add a checked block (times, increasing shaft angles, samples): a frame when an
+        update is due.
+        """
         self._blocks.append((t, a, x))       # joined only when a frame needs them
         self._n_raw += t.size
         self._pending.append((x, a))
@@ -153,9 +172,13 @@ class WindowEngine:
         return frame
 
     def stream_time_to_update(self) -> float | None:
-        """Stream seconds until the samples received so far complete the next update
+        """
+        Return the stream seconds until the samples received complete the next update.
+
+        Stream seconds until the samples received so far complete the next update
         (None while the window fills or before any sample): from the last block's angle,
-        its speed and the TSA's margin.  0 when it is due already."""
+        its speed and the TSA's margin.  0 when it is due already.
+        """
         tsa = self._tsa
         if not self._blocks or not tsa.full or tsa.last_rev is None:
             return None
@@ -168,9 +191,12 @@ class WindowEngine:
         return max(0.0, (2.0 * math.pi * need_end - a[-1]) / w + (tsa.margin + 1) * dt)
 
     def _due(self, a: np.ndarray) -> bool:
-        """Whether the TSA should take the pending samples now: always while the window
-        fills, then only when they complete the revolution at which the next update is due
-        (one spline per update instead of one per message)."""
+        """
+        Return whether the TSA should take the pending samples now.
+
+        Always while the window fills, then only when they complete the revolution at which
+        the next update is due (one spline per update instead of one per message).
+        """
         tsa = self._tsa
         if not tsa.full or tsa.last_rev is None:
             return True
@@ -230,8 +256,12 @@ class WindowEngine:
 # -- input checks -------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Verdict:
-    """What to do with a block: ``accept`` it (``new_segment``: after resetting the
-    windows), and the bad-input ``kinds`` found with a human ``reason``."""
+    """
+    What to do with a block.
+
+    ``accept`` it (``new_segment``: after resetting the windows), and the bad-input
+    ``kinds`` found with a human ``reason``.
+    """
 
     accept: bool
     new_segment: bool = False
@@ -241,7 +271,8 @@ class Verdict:
 
 
 class InputChecker:
-    """Continuity of the stream of blocks: time, sample rate, shaft angle.
+    """
+    Continuity of the stream of blocks: time, sample rate, shaft angle.
 
     A *segment* is a run of blocks whose time channel continues at one sample rate.  A
     block is dropped when it cannot be used at all (non-finite samples, time or angle not
@@ -258,7 +289,11 @@ class InputChecker:
         self.break_segment()
 
     def break_segment(self) -> None:
-        """The next block starts a new segment without being compared with the last one."""
+        """
+        Make the next block start a new segment.
+
+        The next block starts a new segment without being compared with the last one.
+        """
         self._t_end: float | None = None
         self._a_end = math.nan
         self._firsts: deque[float] = deque(maxlen=16)
@@ -315,7 +350,10 @@ class InputChecker:
 
     def check_continuous(self, t: np.ndarray, a: np.ndarray, x: np.ndarray,
                          starts: np.ndarray, ends: np.ndarray) -> bool:
-        """Accept several messages, concatenated, in one pass if each continues the
+        """
+        Accept several messages in one pass if each continues the segment cleanly.
+
+        Accept several messages, concatenated, in one pass if each continues the
         segment cleanly, so that :meth:`check` would accept each in turn with no bad-input
         kind; then advance the state as those calls would and return True.  Otherwise
         change nothing and return False (the caller checks them one by one).
@@ -418,7 +456,8 @@ def _fmt(v: float | None) -> str:
 
 
 class Monitor:
-    """The whole monitor for one vibration stream (see the module docstring).
+    """
+    The whole monitor for one vibration stream (see the module docstring).
 
     Times: ``wall_now`` is a monotonic clock in seconds (arrival of messages, STALE);
     ``t_now`` is the time stamped on input and STALE transitions (ROS time in the node).
@@ -464,7 +503,8 @@ class Monitor:
 
     # -- configuration ------------------------------------------------------------------
     def reconfigure(self, config: MonitorConfig, t_now: float) -> tuple[str, list[Transition]]:
-        """Apply a validated configuration.
+        """
+        Apply a validated configuration.
 
         ``'rebuilt'`` when the windows or the indicator set change (windows, baselines and
         NA4's history start again, every level OK), else ``'updated'``: alarm specs are
@@ -563,7 +603,10 @@ class Monitor:
 
     def on_messages(self, messages: Sequence[tuple], wall_now: float,
                     t_now: float) -> Update:
-        """Process messages that arrived together, each the tuple of :meth:`on_message`'s
+        """
+        Process messages that arrived together.
+
+        Process messages that arrived together, each the tuple of :meth:`on_message`'s
         first five arguments: the same frames, transitions, counters and state as
         :meth:`on_message` on each in turn.
 
@@ -591,8 +634,12 @@ class Monitor:
 
     def _continuous(self, messages: Sequence[tuple], wall_now: float,
                     t_now: float) -> Update | None:
-        """:meth:`on_messages` for a clean batch, or None (nothing changed) when any of
-        its messages needs :meth:`on_message`."""
+        """
+        Process a clean batch for :meth:`on_messages`, or return None.
+
+        :meth:`on_messages` for a clean batch, or None (nothing changed) when any of
+        its messages needs :meth:`on_message`.
+        """
         c = self.config
         if self._slow or self._columns is None or self._loss:
             return None
@@ -649,8 +696,12 @@ class Monitor:
 
     def _decode(self, dim_labels: Sequence[str], dim_sizes: Sequence[int],
                 dim_strides: Sequence[int], data_offset: int, data: Any) -> layout.Block:
-        """:func:`gear_vib_sim.signal_processing.stream.decode`, without parsing the labels again
-        when the layout is the last one that decoded (only the data length can differ)."""
+        """
+        Decode a message, reusing the labels of the last layout that decoded.
+
+        :func:`gear_vib_sim.signal_processing.stream.decode`, without parsing the labels again
+        when the layout is the last one that decoded (only the data length can differ).
+        """
         key = (tuple(dim_labels), tuple(dim_sizes), tuple(dim_strides))
         known = self._layout
         if known is not None and known[0] == key and data_offset == 0:
@@ -663,8 +714,11 @@ class Monitor:
         return block
 
     def _find_columns(self, block: layout.Block) -> tuple[int, int, int] | None:
-        """Columns of time, shaft angle and the watched channel, or None if one is
-        missing; remembered for the block's labels (they rarely change)."""
+        """
+        Return the columns of time, shaft angle and the watched channel, or None if one is missing.
+
+        Remembered for the block's labels (they rarely change).
+        """
         c = self.config
         key = (block.labels, c.channel, c.shaft_channel)
         if self._columns is None or self._columns[0] != key:
@@ -677,8 +731,11 @@ class Monitor:
         return self._columns[1:]
 
     def _times(self, block: layout.Block, it: int) -> np.ndarray:
-        """Sample times in seconds after :attr:`origin_ns` (the first block's time):
-        exact from the block's stamp, else its ``time_s`` column."""
+        """
+        Return the sample times in seconds after :attr:`origin_ns` (the first block's time).
+
+        Exact from the block's stamp, else its ``time_s`` column.
+        """
         if self.origin_ns is None:
             self.origin_ns = (block.stamp.t0_ns if block.stamp is not None
                               else int(round(float(block.data[0, it]) * 1e9)))
@@ -687,16 +744,20 @@ class Monitor:
         return block.data[:, it] - self.origin_ns * 1e-9
 
     def _lose(self, samples: int, reason: str, wall_now: float) -> None:
-        """A gap between messages: counted, and kept for the loss rate of the window."""
+        """Record a gap between messages: counted, and kept for the loss rate of the window."""
         self.counters['gap'] += 1
         self.lost_samples += samples
         self.last_bad = f'{BAD_INPUT["gap"]}: {reason}'
         self._loss.append((wall_now, samples))
 
     def loss_fraction(self, wall_now: float) -> float:
-        """Samples lost over the last ``loss_window_s`` of arrival time, as a fraction of
+        """
+        Return the fraction of samples lost over the last ``loss_window_s``.
+
+        Samples lost over the last ``loss_window_s`` of arrival time, as a fraction of
         the samples a full window holds at the stream's rate (so a single lost message in
-        the first seconds is not a large fraction)."""
+        the first seconds is not a large fraction).
+        """
         c = self.config
         while self._loss and wall_now - self._loss[0][0] > c.loss_window_s:
             self._loss.popleft()
@@ -776,7 +837,7 @@ class Monitor:
         return max((a.level for a in self.bank.alarms.values()), default=Level.OK)
 
     def statuses(self, wall_now: float) -> list[CheckStatus]:
-        """The input status, then one status per indicator (alarm off: level OK)."""
+        """Return the input status, then one status per indicator (alarm off: level OK)."""
         out = [self._input_status(wall_now)]
         out += [self._indicator_status(n, wall_now) for n in self.names]
         return out

@@ -1,4 +1,19 @@
-"""The monitor's parameters and their validation (the contract of the monitor node).
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The monitor's parameters and their validation (the contract of the monitor node).
 
 :data:`MONITOR_SPECS` lists every parameter of the monitor besides ``pinion_teeth`` and
 ``gear_teeth`` (taken from the model's contract, :data:`gear_vib_sim.physics.params.SPECS`);
@@ -76,9 +91,9 @@ _MONITOR = [
        '<namespace>/gear_pair).', group='monitor'),
     _s('diagnostic_updater.use_fqn', True, '-', 'Status names on /diagnostics: true (the '
        "default) '<fully qualified node name>: <check>' (/gearbox_1/monitor: fm4), so that "
-       "the statuses of several gearboxes stay apart in diagnostic_aggregator; false "
+       'the statuses of several gearboxes stay apart in diagnostic_aggregator; false '
        "'<node name>: <check>' (monitor: fm4), diagnostic_updater's default, for one "
-       'gearbox.  Same name and meaning as diagnostic_updater\'s parameter.', runtime=False,
+       "gearbox.  Same name and meaning as diagnostic_updater's parameter.", runtime=False,
        why_fixed='the status names are what aggregators match on', group='monitor'),
 ]
 
@@ -152,9 +167,11 @@ INDICATOR_INFO: dict[str, tuple[str, str]] = {
 """Indicators besides the per-harmonic ``sideband_h<h>``: (unit, description); unit
 'signal' is the watched channel's unit."""
 
+
 # -- parameters ---------------------------------------------------------------------------
 def check_param(name: str, value: Any) -> Any:
-    """Check one monitor parameter (type, range, choices) and return it in its type.
+    """
+    Check one monitor parameter (type, range, choices) and return it in its type.
 
     Handles the kinds :func:`gear_vib_sim.physics.params.check_value` does not (strings with their
     choices, the integer list ``harmonics``); raises ParameterError naming ``name``.
@@ -188,7 +205,7 @@ def check_param(name: str, value: Any) -> Any:
 
 
 def monitor_defaults() -> dict[str, Any]:
-    """Default value of every monitor parameter (a fresh dict)."""
+    """Return the default value of every monitor parameter (a fresh dict)."""
     out = {}
     for n in MONITOR_PARAMS:
         d = MONITOR_TABLE[n].default
@@ -202,17 +219,17 @@ def _default_alarms() -> dict[str, dict[str, Any]]:
 
 
 def indicator_names(harmonics: Sequence[int]) -> list[str]:
-    """The indicators of a configuration, in publishing order."""
+    """Return the indicators of a configuration, in publishing order."""
     return [*INDICATOR_INFO, *(f'sideband_h{h}' for h in harmonics)]
 
 
 def alarm_group(indicator: str) -> str:
-    """The parameter group (``alarms.<group>.*``) of an indicator."""
+    """Return the parameter group (``alarms.<group>.*``) of an indicator."""
     return 'sidebands' if indicator.startswith('sideband_h') else indicator
 
 
 def indicator_unit(indicator: str, channel_unit: str) -> str:
-    """Unit of an indicator given the watched channel's unit ('' if unknown)."""
+    """Return the unit of an indicator given the watched channel's unit ('' if unknown)."""
     kind = MONITOR_ALARM_GROUPS[alarm_group(indicator)][0]
     return channel_unit if kind == 'signal' else '1'
 
@@ -246,7 +263,8 @@ class MonitorConfig:
     @classmethod
     def from_params(cls, values: Mapping[str, Any] | None = None,
                     changed: set[str] | None = None) -> MonitorConfig:
-        """Defaults, then ``values``; each checked, then their consistency.
+        """
+        Defaults, then ``values``; each checked, then their consistency.
 
         Raises ParameterError naming a parameter (when the rule involves several, the one
         in ``changed`` if any, so a rejected update names what the user just set).
@@ -327,17 +345,17 @@ class MonitorConfig:
 
     @property
     def baseline_windows(self) -> int:
-        """Indicator updates that form the baseline."""
+        """Return the number of indicator updates that form the baseline."""
         return max(1, math.ceil(self.baseline_revs / self.update_revs))
 
     def structure(self) -> tuple:
-        """What the windows, indicator set and baselines depend on (a change rebuilds)."""
+        """Return what the windows, indicator set and baselines depend on (a change rebuilds)."""
         return (self.channel, self.watched_gear, self.teeth, self.window_revs,
                 self.update_revs, self.points_per_rev, self.harmonics, self.n_sidebands,
                 self.n_shaft_orders)
 
     def threshold_spec(self, indicator: str) -> ThresholdSpec | None:
-        """The alarm spec of an indicator, None when its group is 'disabled'."""
+        """Return the alarm spec of an indicator, None when its group is 'disabled'."""
         a = self.alarms[alarm_group(indicator)]
         if a['mode'] == 'disabled':
             return None
@@ -348,5 +366,3 @@ class MonitorConfig:
             deadband=float(a['deadband_fraction']), deadband_mode='fraction',
             hold_s=float(a['hold_s']), stale_after_s=float(self.stale_after_s),
             baseline_windows=self.baseline_windows)
-
-

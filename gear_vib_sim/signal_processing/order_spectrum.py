@@ -1,10 +1,25 @@
-"""Band-limited time-synchronous average by a chirp-z transform (no resampling).
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
-The TSA of :mod:`gear_vib_sim.signal_processing.indicators` resamples the signal to an angle grid with a
-cubic spline; content near the Nyquist frequency (a gear's acceleration has plenty: the
-stiffness jumps) comes back as images between the mesh harmonics.  This module computes
-the same average in the order domain instead: over a record of whole revolutions at a
-nearly constant speed, the shaft-order coefficients
+"""
+Band-limited time-synchronous average by a chirp-z transform (no resampling).
+
+The TSA of :mod:`gear_vib_sim.signal_processing.indicators` resamples the signal to an angle
+grid with a cubic spline; content near the Nyquist frequency (a gear's acceleration has
+plenty: the stiffness jumps) comes back as images between the mesh harmonics.  This module
+computes the same average in the order domain instead: over a record of whole revolutions at
+a nearly constant speed, the shaft-order coefficients
 
     c_m = sum_n w_n x_n exp(-i m theta_n) / sum_n w_n,       m = 0 .. P/2,
 
@@ -41,7 +56,8 @@ class SpeedVariationError(ValueError):
 
 def tsa_chirp_z(x, angle_rad, points_per_rev: int = 2048,
                 max_speed_variation: float = 0.002) -> TSA:
-    """Band-limited TSA of the whole revolutions of a record (module docstring).
+    """
+    Band-limited TSA of the whole revolutions of a record (module docstring).
 
     ``angle_rad``: unwrapped shaft angle per sample.  Raises ValueError if the record
     holds less than one revolution, :class:`SpeedVariationError` if the angle departs

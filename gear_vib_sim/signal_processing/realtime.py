@@ -1,4 +1,19 @@
-"""Pacing a sample stream against the wall clock.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Pacing a sample stream against the wall clock.
 
 A :class:`Pacer` says how many samples should have been produced by a given wall-clock
 instant (and :meth:`Pacer.due_at` when a count falls due), for a sample rate and a
@@ -27,7 +42,7 @@ class Pacer:
     samples_at_start: int = 0
 
     def due(self, wall_now: float) -> int:
-        """Samples that should exist at ``wall_now`` (never fewer than at the start)."""
+        """Return the samples that should exist at ``wall_now`` (never fewer than at the start)."""
         elapsed = max(0.0, wall_now - self.wall_start)
         return self.samples_at_start + int(
             math.floor(elapsed * self.real_time_factor * self.sample_rate + 1e-9))
@@ -45,7 +60,8 @@ class Pacer:
 
 
 class Lateness:
-    """Running record of how late messages went out against their due time.
+    """
+    Running record of how late messages went out against their due time.
 
     ``add(late_s, limit_s)`` per message; :attr:`over_limit` counts those later than the
     limit given with them (e.g. one publish period), :attr:`max_s` is the largest, and
@@ -65,8 +81,12 @@ class Lateness:
         self._recent.append(late_s)
 
     def percentile(self, q: float) -> float:
-        """q-th percentile (0..100) of the recent lateness, s (nan if none), linear
-        interpolation between order statistics (numpy's default)."""
+        """
+        Return the q-th percentile of the recent lateness, s.
+
+        q-th percentile (0..100) of the recent lateness, s (nan if none), linear
+        interpolation between order statistics (numpy's default).
+        """
         if not self._recent:
             return math.nan
         vals = sorted(self._recent)
@@ -78,7 +98,10 @@ class Lateness:
 
 def arrival_delay_s(ahead_s: float, message_s: float, age_s: float,
                     slack_s: float = 0.003) -> float | None:
-    """Wall seconds from now until the message holding a wanted sample has arrived, for a
+    """
+    Return the wall seconds until the message holding a wanted sample has arrived.
+
+    Wall seconds from now until the message holding a wanted sample has arrived, for a
     real-time stream of whole messages of ``message_s`` seconds each.
 
     ``ahead_s``: stream time from the last sample received to the wanted one; ``age_s``:

@@ -1,4 +1,19 @@
-"""The ``vibration`` topic contract: channels with units, exact sample times, (de)coding.
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The ``vibration`` topic contract: channels with units, exact sample times, (de)coding.
 
 A vibration message is a ``std_msgs/Float64MultiArray`` holding one block of samples in
 rows and channels in columns (row-major):
@@ -56,14 +71,15 @@ class LayoutError(ValueError):
 
 
 def _rate_text(rate_hz: float) -> str:
-    """The shortest decimal text that reads back as ``rate_hz`` ('51200' for 51200.0)."""
+    """Return the shortest decimal text that reads back as ``rate_hz`` ('51200' for 51200.0)."""
     value = float(rate_hz)
     return str(int(value)) if value.is_integer() else repr(value)
 
 
 @dataclass(frozen=True)
 class Stamp:
-    """Exact time of a block of samples.
+    """
+    Exact time of a block of samples.
 
     Sample k of the block is at ``t0_ns + (first_index + k) * 1e9 / rate_hz`` ns, with
     ``rate_hz`` taken as the decimal number :attr:`rate_text` (exact rational arithmetic:
@@ -88,17 +104,18 @@ class Stamp:
 
     @property
     def rate(self) -> Fraction:
-        """The sample rate as an exact rational number (of its decimal text)."""
+        """Return the sample rate as an exact rational number (of its decimal text)."""
         return Fraction(self.rate_text)
 
     def label(self) -> str:
-        """The ``layout.dim[0]`` label that carries this stamp."""
+        """Return the ``layout.dim[0]`` label that carries this stamp."""
         return (f'{SAMPLES_LABEL};t0_ns={self.t0_ns};first_index={self.first_index};'
                 f'rate_hz={self.rate_text}')
 
     @classmethod
     def parse(cls, text: str) -> Stamp | None:
-        """The stamp of a ``layout.dim[0]`` label; None for a plain ``samples`` label.
+        """
+        Return the stamp of a ``layout.dim[0]`` label; None for a plain ``samples`` label.
 
         Raises :class:`LayoutError` for anything else (a reason a user can act on).
         """
@@ -130,7 +147,7 @@ class Stamp:
         return self.t0_ns + (2 * num + rate.numerator) // (2 * rate.numerator)
 
     def times_ns(self, n: int) -> np.ndarray:
-        """Times of the block's n samples, int64 ns (each rounded to the nearest ns)."""
+        """Return the times of the block's n samples, int64 ns (each rounded to the nearest ns)."""
         rate = self.rate
         p, q = rate.numerator, rate.denominator
         if n <= 0:
@@ -143,14 +160,17 @@ class Stamp:
         return np.array([self.time_ns(k) for k in range(n)], dtype=np.int64)
 
     def times_s(self, n: int, origin_ns: int = 0) -> np.ndarray:
-        """Times of the block's samples in seconds after ``origin_ns`` (float64: exact to
-        the float's resolution of the difference, not of an epoch time)."""
+        """
+        Return the times of the block's samples in seconds after ``origin_ns`` (float64).
+
+        Exact to the float's resolution of the difference, not of an epoch time.
+        """
         rate = float(self.rate)
         idx = self.first_index + np.arange(n, dtype=np.float64)
         return (self.t0_ns - origin_ns) * 1e-9 + idx / rate
 
     def advanced(self, n: int) -> Stamp:
-        """The stamp of the block that follows n samples later."""
+        """Return the stamp of the block that follows n samples later."""
         return Stamp(self.t0_ns, self.first_index + int(n), self.rate_hz)
 
 
@@ -172,7 +192,8 @@ def split_label(text: str) -> tuple[str, str]:
 
 def encode(block: Mapping[str, np.ndarray], units: Mapping[str, str],
            channels: Sequence[str], stamp: Stamp | None = None) -> tuple[list[str], np.ndarray]:
-    """Labels and the (n, c) row-major array of ``channels`` taken from ``block``.
+    """
+    Labels and the (n, c) row-major array of ``channels`` taken from ``block``.
 
     With a ``stamp`` the ``time_s`` column holds the stamp's times (seconds, float64)
     whatever ``block`` says.
@@ -200,14 +221,18 @@ class Block:
         return self.data[:, self.labels.index(lbl)]
 
     def find(self, name: str) -> str | None:
-        """The label of channel ``name`` (with or without its unit suffix), or None."""
+        """Return the label of channel ``name`` (with or without its unit suffix), or None."""
         for lbl in self.labels:
             if lbl == name or split_label(lbl)[0] == name:
                 return lbl
         return None
 
     def times_ns(self) -> np.ndarray:
-        """Times of the samples, int64 ns: exact from the stamp, else ``time_s`` rounded."""
+        """
+        Return the times of the samples, int64 ns.
+
+        Times of the samples, int64 ns: exact from the stamp, else ``time_s`` rounded.
+        """
         if self.stamp is not None:
             return self.stamp.times_ns(self.n)
         return np.rint(self.column(TIME) * 1e9).astype(np.int64)
@@ -215,7 +240,8 @@ class Block:
 
 def decode(dim_labels: Sequence[str], dim_sizes: Sequence[int], dim_strides: Sequence[int],
            data_offset: int, data: Sequence[float] | np.ndarray) -> Block:
-    """Check a Float64MultiArray layout against the contract and return the block.
+    """
+    Check a Float64MultiArray layout against the contract and return the block.
 
     Raises :class:`LayoutError` with a reason for: not two dimensions, a size or stride
     that does not match the data length, a channel count that does not match the labels,
@@ -243,16 +269,23 @@ def decode(dim_labels: Sequence[str], dim_sizes: Sequence[int], dim_strides: Seq
 
 
 def fields_of(msg: Any) -> tuple[list[str], list[int], list[int], int, Any]:
-    """The fields :func:`decode` takes, of any object shaped like a Float64MultiArray
-    (``msg.layout.dim[i].label/size/stride``, ``msg.layout.data_offset``, ``msg.data``)."""
+    """
+    Return the fields :func:`decode` takes, of any Float64MultiArray-shaped object.
+
+    The fields :func:`decode` takes, of any object shaped like a Float64MultiArray
+    (``msg.layout.dim[i].label/size/stride``, ``msg.layout.data_offset``, ``msg.data``).
+    """
     dims = msg.layout.dim
     return ([d.label for d in dims], [int(d.size) for d in dims],
             [int(d.stride) for d in dims], int(msg.layout.data_offset), msg.data)
 
 
 def to_arrays(msg: Any) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """(times, channels) of a vibration message: the samples' times as int64 ns (exact
-    from the stamp) and {channel label: float64 samples} for every channel but ``time_s``.
+    """
+    Return the (times, channels) of a vibration message.
+
+    The samples' times as int64 ns (exact from the stamp) and {channel label: float64
+    samples} for every channel but ``time_s``.
 
     ``msg`` is anything with the fields of a Float64MultiArray (see :func:`fields_of`).
     Raises :class:`LayoutError` if it does not follow the contract.
