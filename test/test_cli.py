@@ -130,3 +130,19 @@ def test_indicators_rejects_a_file_that_is_not_a_recording(tmp_path):
     proc = gear_vib('simulate', '--duration', '-1', '--out', str(tmp_path / 'x.npz'),
                     check=False)
     assert proc.returncode == 2 and '--duration' in proc.stderr
+
+
+def test_params_lists_what_each_node_declares():
+    """gear-vib params --node lists every parameter the node declares, once each."""
+    from gear_vib_sim.physics.params import SIMULATOR_SPECS, SPECS
+    from gear_vib_sim.signal_processing.monitor_config import MONITOR_PARAMS
+    for node, names in (('model', list(SPECS)), ('simulator', [*SPECS, *SIMULATOR_SPECS]),
+                        ('monitor', list(MONITOR_PARAMS))):
+        proc = gear_vib('params', '--node', node, '--markdown')
+        assert proc.returncode == 0, proc.stderr
+        rows = [line.split('|')[1].strip().strip('`') for line in proc.stdout.splitlines()[2:]]
+        assert rows == names, node
+    # a reader that leaves early is no error
+    shell = subprocess.run(f'{sys.executable} -m gear_vib_sim.apps.cli params | head -1',
+                           shell=True, capture_output=True, text=True, cwd=ROOT)
+    assert shell.stdout.startswith('pinion_teeth') and 'Error' not in shell.stderr

@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from typing import Any, Callable, Sequence
 
@@ -271,7 +272,10 @@ def _cmd_aggregator(args: argparse.Namespace) -> int:
 
 # -- params -----------------------------------------------------------------------------
 def _cmd_params(args: argparse.Namespace) -> int:
-    from ..physics.params import SPECS
+    from ..physics.params import SIMULATOR_SPECS, SPECS
+    from ..signal_processing.monitor_config import MONITOR_TABLE
+    table = {'model': SPECS, 'simulator': {**SPECS, **SIMULATOR_SPECS},
+             'monitor': MONITOR_TABLE}[args.node]
 
     def rng(spec):
         lo = '' if spec.low is None else f'{spec.low:g}'
@@ -281,12 +285,12 @@ def _cmd_params(args: argparse.Namespace) -> int:
     if args.markdown:
         print('| name | default | unit | range | runtime | description |')
         print('|---|---|---|---|---|---|')
-        for spec in SPECS.values():
+        for spec in table.values():
             runtime = 'yes' if spec.runtime else f'read-only: {spec.why_fixed}'
             print(f'| `{spec.name}` | {spec.default!r} | {spec.unit} | {rng(spec)} | '
                   f'{runtime} | {spec.description} |')
     else:
-        for spec in SPECS.values():
+        for spec in table.values():
             print(f'{spec.name:34s} {spec.default!r:>10}  {spec.unit:7s} {rng(spec):18s} '
                   f'{spec.description}')
     return 0
@@ -361,6 +365,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     pa = sub.add_parser('params', help='list every parameter: default, unit, range')
     pa.add_argument('--markdown', action='store_true', help='as a Markdown table')
+    pa.add_argument('--node', choices=('model', 'simulator', 'monitor'), default='model',
+                    help="the model's parameters (default), or every parameter a node "
+                         'declares')
     pa.set_defaults(func=_cmd_params)
     return parser
 
@@ -379,6 +386,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ParameterError as exc:
         print(f'gear-vib: invalid parameter {exc.name}: {exc.reason}', file=sys.stderr)
         return 2
+    except BrokenPipeError:              # the reader left (gear-vib params | head)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == '__main__':
