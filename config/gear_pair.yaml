@@ -27,6 +27,7 @@
     # Operating point
     pinion_speed_rpm: 2000.0  # rpm
     load_torque_nm: 60.0  # N m
+    speed_profile: []  # [s, rpm, ...]: empty = the constant pinion_speed_rpm
     # Dynamic model (paper Table 4)
     pinion_inertia_kgm2: 0.0002  # kg m^2
     gear_inertia_kgm2: 9.6e-05  # kg m^2

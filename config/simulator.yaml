@@ -12,4 +12,6 @@
     crack_growth_rate_mps: 0.0  # m/s
     crack_depth_growth_rate_mps: 0.0  # m/s
     crack_growth_step_s: 0.5  # s
+    build_memory_mb: 512.0  # MB
+    build_time_s: 4.0  # s
     required_mesh_harmonics: 4  # 1

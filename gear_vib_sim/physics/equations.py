@@ -209,12 +209,13 @@ class GearDynamics:
         row[..., NQ:NX] = self.cm * self.g
         return row
 
-    def rhs(self, phi: float, x: np.ndarray) -> np.ndarray:
+    def rhs(self, phi: float, x: np.ndarray, alpha: float = 0.0) -> np.ndarray:
         """
         Return x' for the true nonlinear model (Eqs. 21-22).
 
         x' for the true nonlinear model (N = max(0, k delta + cm delta'), Eqs. 21-22)
-        at nominal pinion angle ``phi`` (any real) and state x (12,).
+        at nominal pinion angle ``phi`` (any real) and state x (12,); ``alpha`` is the
+        nominal pinion's angular acceleration (rad/s^2, :meth:`alpha_column`).
         """
         terms = self.mesh_terms(phi)
         q, qd = x[:NQ], x[NQ:]
@@ -222,7 +223,23 @@ class GearDynamics:
         f = -self.stiffness_diag * q - self.damping_diag * qd + n * self.mesh_vector(terms)
         f[TP] += self.drive_torque_ff
         f[5] -= self.load
-        return np.concatenate([qd, f / self.mass])
+        return np.concatenate([qd, f / self.mass]) + alpha * self.alpha_column()[:NX]
+
+    def alpha_column(self) -> np.ndarray:
+        """
+        Return dz/dt per unit nominal angular acceleration of the pinion (13,).
+
+        The rotations are deviations from a nominal rotation; when that rotation speeds up
+        at alpha (rad/s^2, the gear at alpha Z1/Z2) the deviations feel ``-alpha``, and the
+        drive's feed-forward adds the inertial torque ``(Jp + Jg (Z1/Z2)^2) alpha`` to the
+        pinion, so the pinion's net term is ``Jg (Z1/Z2)^2 / Jp alpha``: a speed-controlled
+        drive that follows its speed profile (not in the paper, which runs at constant
+        speed).
+        """
+        col = np.zeros(NZ)
+        col[NQ + TP] = self.mass[5] * self.ratio ** 2 / self.mass[TP]
+        col[NQ + 5] = -self.ratio
+        return col
 
     drive_torque_ff = 0.0       # set by PeriodicModel (T0) for rhs()
 

@@ -73,6 +73,7 @@ class ParamSpec:
     runtime: bool = True
     why_fixed: str = ''
     group: str = 'gear'
+    item: type | None = None          # the type of a list's items (default: its default's)
 
     @property
     def kind(self) -> type:
@@ -135,6 +136,12 @@ _RUN = [
        1.0, 20000.0, group='run'),
     _s('load_torque_nm', 60.0, 'N m', 'Load torque on the driven gear (paper: 60 N m).',
        0.0, 1e5, group='run'),
+    _s('speed_profile', [], '[s, rpm, ...]', 'A nominal pinion speed that follows a profile '
+       'from the moment it is set: (time, rpm) points flattened [t0, rpm0, t1, rpm1, ...], '
+       'times in simulated seconds from then, strictly increasing; the speed is linear '
+       'between points (from the speed in effect at time 0), then holds the last. [10, 3000] '
+       'is a ramp to 3000 rpm over 10 s, [0, 10, 10, 3000] a step to 10 rpm and a run-up. '
+       'Empty: the constant pinion_speed_rpm.', group='run', item=float),
 ]
 
 _DYNAMICS = [
@@ -224,6 +231,12 @@ _SIMULATOR = [
     _s('crack_growth_step_s', 0.5, 's', 'Simulated time between two applications of the '
        'growing crack (each one recomputes the mesh stiffness).', 0.01, 3600.0,
        group='simulator'),
+    _s('build_memory_mb', 512.0, 'MB', 'Memory a model build may take: a constant speed is '
+       'tabulated over a revolution when its estimated build needs at most this much and at '
+       'most build_time_s; otherwise (low speeds, stiff models) the model is stepped in time, '
+       'which needs more CPU but no tables.', 16.0, 1.0e6, group='simulator'),
+    _s('build_time_s', 4.0, 's', 'Time a model build may take (see build_memory_mb).', 0.1,
+       3600.0, group='simulator'),
     _s('required_mesh_harmonics', 4, '1', 'Updates that would put this mesh harmonic at or '
        'above the Nyquist frequency (sample_rate_hz / 2) are rejected (the paper tracks '
        'the 4th).', 1, 50, group='simulator'),
@@ -260,13 +273,16 @@ def check_value(name: str, value: Any, specs: Mapping[str, ParamSpec] | None = N
             raise ParameterError(name, f'must be a string, got {value!r}')
         return value
     if kind is list:
-        item = type(spec.default[0]) if spec.default else str
+        if value is None:        # rcl reads an empty YAML list ([]) as an unset value
+            return []
+        item = spec.item or (type(spec.default[0]) if spec.default else str)
+        accepted = (int, float) if item is float else (item,)
         ok = isinstance(value, (list, tuple)) and all(
-            isinstance(v, item) and not isinstance(v, bool) for v in value)
+            isinstance(v, accepted) and not isinstance(v, bool) for v in value)
         if not ok:
-            what = 'integers' if item is int else 'strings'
+            what = {int: 'integers', float: 'numbers'}.get(item, 'strings')
             raise ParameterError(name, f'must be a list of {what}, got {value!r}')
-        return list(value)
+        return [float(v) for v in value] if item is float else list(value)
     if kind is bool:
         if not isinstance(value, bool):
             raise ParameterError(name, f'must be true or false, got {value!r}')

@@ -34,7 +34,7 @@ __all__ = ['solve_reference']
 
 def solve_reference(dyn: GearDynamics, x0: np.ndarray, phase0: float, times: np.ndarray,
                     method: str = 'DOP853', rtol: float = 1e-10,
-                    restart_at_discontinuities: bool = True):
+                    restart_at_discontinuities: bool = True, profile=None):
     """
     Integrate the nonlinear model (Eqs. 21-22) with ``scipy.integrate.solve_ivp``.
 
@@ -42,32 +42,45 @@ def solve_reference(dyn: GearDynamics, x0: np.ndarray, phase0: float, times: np.
     ``scipy.integrate.solve_ivp`` from state ``x0`` (12,) at time 0 and nominal pinion
     angle ``phase0``.  Returns (states at ``times`` (n, 12), number of RHS evaluations).
 
-    ``dyn.drive_torque_ff`` must hold T0 (set by :class:`PeriodicModel`).  With
-    ``restart_at_discontinuities`` the integration restarts at every tooth entry, exit and
-    pitch-point crossing and the right-hand side is evaluated inside the current stretch
-    (a sample on a discontinuity takes the value after it); atol = rtol * state scale.
+    ``dyn.drive_torque_ff`` must hold T0 (set by :class:`PeriodicModel` or
+    :class:`.stepping.SteppingModel`).  With ``restart_at_discontinuities`` the
+    integration restarts at every tooth entry, exit and pitch-point crossing and the
+    right-hand side is evaluated inside the current stretch (a sample on a discontinuity
+    takes the value after it); atol = rtol * state scale.  ``profile`` (a
+    :class:`.speed_profile.SpeedProfile` whose time 0 is this integration's): the nominal
+    angle and acceleration follow it instead of the constant ``dyn.omega``
+    (``phase0`` is then ignored).
     """
     from scipy.integrate import solve_ivp
     times = np.asarray(times, dtype=float)
     t_end = float(times[-1])
-    w = dyn.omega
+    if profile is None:
+        w = dyn.omega
+
+        def angle(t):
+            return phase0 + w * np.asarray(t)
+
+        def alpha(t):
+            return 0.0
+    else:
+        def angle(t):
+            return profile.angle(t)
+
+        def alpha(t):
+            return float(profile.alpha(t))
     atol = rtol / dyn.scale
     if restart_at_discontinuities:
-        disc = dyn.discontinuities()
-        m0 = math.floor(phase0 / TWO_PI)
-        revs = np.arange(m0, m0 + int(t_end * w / TWO_PI) + 3)
-        bt = ((disc[None, :] + TWO_PI * revs[:, None]).ravel() - phase0) / w
-        bounds = np.unique(np.concatenate([[0.0], bt[(bt > 1e-15) & (bt < t_end)], [t_end]]))
+        bounds = _discontinuity_times(dyn, angle, t_end, profile)
     else:
         bounds = np.array([0.0, t_end])
     out = np.empty((len(times), NX))
     x = np.asarray(x0, dtype=float).copy()
     nfev = 0
     for ta, tb in zip(bounds[:-1], bounds[1:]):
-        lo, hi = phase0 + w * ta + SIDE, phase0 + w * tb - SIDE
+        lo, hi = float(angle(ta)) + SIDE, float(angle(tb)) - SIDE
 
         def fun(t, y, lo=lo, hi=hi):
-            return dyn.rhs(min(max(phase0 + w * t, lo), hi), y)
+            return dyn.rhs(min(max(float(angle(t)), lo), hi), y, alpha(t))
 
         last = tb == bounds[-1]
         sel = (times >= ta) & ((times <= tb) if last else (times < tb))
@@ -80,3 +93,27 @@ def solve_reference(dyn: GearDynamics, x0: np.ndarray, phase0: float, times: np.
         out[sel] = sol.y[:, :len(te)].T
         x = sol.y[:, -1]
     return out, nfev
+
+
+def _discontinuity_times(dyn: GearDynamics, angle, t_end: float, profile) -> np.ndarray:
+    """
+    Return the times at which the integration restarts.
+
+    0, the times in (0, t_end) at which the nominal angle crosses a discontinuity (and the
+    profile's knots), and t_end.
+    """
+    disc = dyn.discontinuities()
+    grid = np.linspace(0.0, t_end, 20001)
+    phi = np.asarray(angle(grid), dtype=float)
+    revs = np.arange(math.floor(phi[0] / TWO_PI), math.floor(phi[-1] / TWO_PI) + 2)
+    targets = (disc[None, :] + TWO_PI * revs[:, None]).ravel()
+    targets = targets[(targets > phi[0]) & (targets < phi[-1])]
+    t = np.interp(targets, phi, grid)
+    for _ in range(30):                  # Newton on the monotone angle
+        w = (np.asarray(angle(t + 1e-7)) - np.asarray(angle(t - 1e-7))) / 2e-7
+        t = t - (np.asarray(angle(t)) - targets) / w
+    extra = []
+    if profile is not None:
+        extra = [k for k in profile.knots[0] if 0.0 < k < t_end]
+    bt = np.concatenate([t, extra])
+    return np.unique(np.concatenate([[0.0], bt[(bt > 1e-15) & (bt < t_end)], [t_end]]))

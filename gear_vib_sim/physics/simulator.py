@@ -37,9 +37,12 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from .cost import plan
 from .equations import CHANNELS, GearDynamics, NQ, NX, SEARCH, state_channels, TWO_PI
 from .params import check_value, ParameterError, resolve, SPECS
 from .propagation import PeriodicModel
+from .speed_profile import parse_profile, RPM_TO_RAD_S, SpeedProfile
+from .stepping import SteppingModel, SteppingStream
 from .trajectories import linear_track, nonlinear_track, Track
 from .validation import check_anti_alias
 
@@ -50,12 +53,30 @@ _DROP = 1e-13        # relative size below which a transient is dropped
 
 def build_model(values: Mapping[str, Any], state_channels: Sequence[str], sample_rate: float,
                 phase_offset: float | None, steps_per_period: float,
-                options: Mapping[str, Any] | None = None) -> PeriodicModel:
-    """Build the model of one operating point (module level, so a worker process can run it)."""
+                options: Mapping[str, Any] | None = None,
+                budget: tuple[float, float] = (512.0, 4.0)):
+    """
+    Build the model of one set of parameters (module level, so a worker can run it).
+
+    A :class:`PeriodicModel` (a tabulated revolution) when a constant speed's build fits
+    ``budget`` = (build_memory_mb, build_time_s), else a :class:`SteppingModel`
+    (:func:`.cost.plan`); the plan is kept as ``model.plan``.
+    """
     check_anti_alias({'sample_rate_hz': sample_rate, **dict(values)})
     dyn = GearDynamics(values, **dict(options or {}))
-    return PeriodicModel(dyn, state_channels, sample_rate, phase_offset, steps_per_period,
-                         float(dyn.values.get('anti_alias_cutoff_hz', 0.0)))
+    profile = values.get('speed_profile') or []
+    how = plan(dyn.values, len(state_channels), sample_rate, budget[0], budget[1],
+               stepping=bool(profile), dyn=dyn, steps_per_period=steps_per_period)
+    cutoff = float(dyn.values.get('anti_alias_cutoff_hz', 0.0))
+    if how.path == 'table':
+        model = PeriodicModel(dyn, state_channels, sample_rate, phase_offset,
+                              steps_per_period, cutoff)
+    else:
+        rpm_max = max([float(values['pinion_speed_rpm'])] + [float(r) for r in profile[1::2]])
+        model = SteppingModel(dyn, state_channels, sample_rate, cutoff, steps_per_period,
+                              omega_max=rpm_max * RPM_TO_RAD_S)
+    model.plan = how
+    return model
 
 
 @dataclass
@@ -64,13 +85,14 @@ class Prepared:
     A validated operating point, ready for :meth:`Simulator.apply`.
 
     ``values``: all parameters after the change; ``base``: the parameters it was prepared
-    from; ``changes``: the checked changes; ``model``: the new :class:`PeriodicModel`.
+    from; ``changes``: the checked changes; ``model``: the new :class:`PeriodicModel` or
+    :class:`SteppingModel`.
     """
 
     values: dict
     base: dict
     changes: dict
-    model: PeriodicModel
+    model: Any
 
 
 @dataclass
@@ -108,8 +130,13 @@ class Simulator:
 
     def __init__(self, values: Mapping[str, Any] | None = None,
                  channels: Sequence[str] | None = None, *, steps_per_period: float = 12.0,
+                 build_memory_mb: float = 512.0, build_time_s: float = 4.0,
                  **model_options):
         self._values = resolve(values)
+        self._budget = (float(build_memory_mb), float(build_time_s))
+        self._stream: SteppingStream | None = None
+        self._gear_offset = 0.0
+        _check_profile(self._values, set(self._values))
         chans = list(CHANNELS if channels is None else channels)
         for c in chans:
             if c not in CHANNELS:
@@ -121,8 +148,15 @@ class Simulator:
         self._steps = steps_per_period
         self.sample_rate = self._values['sample_rate_hz']
         self._n = 0
-        self._set_model(self._build(self._values, 0.0), n_anchor=0, theta=0.0, theta_gear=0.0)
         self._rev, self._checked, self._e, self._block = 0, -1, None, None
+        model = self._build(self._values, 0.0)
+        if isinstance(model, SteppingModel):
+            self._model = model
+            rpm = self._values['pinion_speed_rpm']
+            self._stream = SteppingStream(model, model.static_state(0.0), 0, _profile_from(
+                self._values['speed_profile'], 0.0, rpm, 0.0))
+        else:
+            self._set_model(model, n_anchor=0, theta=0.0, theta_gear=0.0)
         self._noise_cfg = None
         self._setup_noise()
 
@@ -162,7 +196,13 @@ class Simulator:
         x = np.asarray(x, dtype=float)
         if x.shape != (NX,) or not np.all(np.isfinite(x)):
             raise ParameterError('state', 'must be 12 finite numbers')
-        self._restart(np.concatenate([x, [1.0]]))
+        z = np.concatenate([x, [1.0]])
+        if self._stream is not None:
+            s = self._stream
+            self._stream = SteppingStream(self._model, z, self._n, s.profile,
+                                          s.sensor_history())
+            return
+        self._restart(z)
 
     def prepare(self, changes: Mapping[str, Any], build: Callable | None = None) -> Prepared:
         """
@@ -186,10 +226,12 @@ class Simulator:
         values = dict(base)
         values.update(checked)
         check_anti_alias(values)
+        _check_profile(values, set(checked))
         if all(values[k] == base[k] or k.startswith('noise_') for k in values):
             return Prepared(values, base, checked, self._model)
-        offset = self._offset if (values['pinion_speed_rpm'] == base['pinion_speed_rpm']
-                                  and self._aligned) else None
+        offset = self._offset if (self._stream is None and self._aligned and
+                                  values['pinion_speed_rpm'] == base['pinion_speed_rpm']
+                                  ) else None
         return Prepared(values, base, checked, self._build(values, offset, build))
 
     @property
@@ -202,7 +244,8 @@ class Simulator:
         was built).  :meth:`prepare_realign` builds the same operating point on the sample
         grid (exact sample tables, cheap transients).
         """
-        return self._model.samples_per_rev is not None and not self._aligned
+        return (self._stream is None and self._model.samples_per_rev is not None
+                and not self._aligned)
 
     def prepare_realign(self, build: Callable | None = None) -> Prepared:
         """
@@ -232,16 +275,35 @@ class Simulator:
             self._values = prepared.values
             self._setup_noise()
             return
-        z = self._state_now()
         n = self._n
-        theta = float(self._theta(np.array([n]))[0])
-        theta_g = float(self._theta_gear(np.array([n]))[0])
-        z[NQ + 4] += old.dyn.omega - new.dyn.omega
-        z[NQ + 5] += old.dyn.omega * old.dyn.ratio - new.dyn.omega * new.dyn.ratio
+        z = self._state_now()
+        theta, omega = self._nominal_now()
+        theta_g = self._nominal_gear(theta)
+        history = self._stream.sensor_history() if self._stream is not None else None
+        ratio = new.dyn.ratio
+        if isinstance(new, SteppingModel):
+            values = prepared.values
+            if 'speed_profile' in prepared.changes or self._stream is None:
+                profile = _profile_from(values.get('speed_profile') or [], n / self.sample_rate,
+                                        omega / RPM_TO_RAD_S, theta)
+            else:                       # the profile in progress goes on
+                profile = self._stream.profile
+            omega_new = float(profile.omega(n / self.sample_rate))
+        else:
+            profile = None
+            omega_new = new.dyn.omega
+        z[NQ + 4] += omega - omega_new
+        z[NQ + 5] += (omega - omega_new) * ratio
         self._values = prepared.values
-        self._set_model(new, n_anchor=n, theta=theta, theta_gear=theta_g)
+        if profile is not None:
+            self._model = new
+            self._gear_offset = theta_g - ratio * theta
+            self._stream = SteppingStream(new, z, n, profile, history)
+        else:
+            self._stream = None
+            self._set_model(new, n_anchor=n, theta=theta, theta_gear=theta_g)
+            self._restart(z)
         self._setup_noise()
-        self._restart(z)
 
     def update(self, changes: Mapping[str, Any]) -> None:
         """:meth:`prepare` then :meth:`apply`."""
@@ -252,6 +314,8 @@ class Simulator:
         n = int(n)
         if n < 0:
             raise ValueError('n must be >= 0')
+        if self._stream is not None:
+            return self._step_stream(n)
         out = np.empty((len(self._state_ch), n))
         pos = 0
         while pos < n:
@@ -278,6 +342,54 @@ class Simulator:
         self._add_noise(result)
         return result
 
+    @property
+    def stepping(self) -> bool:
+        """Return True while the model is stepped in time (no tabulated revolution)."""
+        return self._stream is not None
+
+    @property
+    def nominal_rpm(self) -> float:
+        """Return the nominal pinion speed at the next sample (rpm; a profile's in effect)."""
+        return self._nominal_now()[1] / RPM_TO_RAD_S
+
+    @property
+    def profile_done(self) -> bool:
+        """Return True once a running speed profile has reached its last point."""
+        s = self._stream
+        return (s is not None and bool(s.profile.points)
+                and self._n / self.sample_rate >= s.profile.t_end)
+
+    def _nominal_now(self) -> tuple[float, float]:
+        """Nominal pinion angle (rad) and speed (rad/s) at the next sample."""
+        if self._stream is not None:
+            return self._stream.nominal()
+        return float(self._theta(np.array([self._n]))[0]), self._model.dyn.omega
+
+    def _nominal_gear(self, theta: float) -> float:
+        if self._stream is not None:
+            return self._gear_offset + self._model.dyn.ratio * theta
+        return float(self._theta_gear(np.array([self._n]))[0])
+
+    def _step_stream(self, n: int) -> dict[str, np.ndarray]:
+        """:meth:`step` on the stepping path."""
+        data, phi, omega = self._stream.take(n)
+        idx = np.arange(self._n, self._n + n)
+        self._n += n
+        result = {'time_s': idx / self.sample_rate}
+        for ci, c in enumerate(self._state_ch):
+            result[c] = data[ci].copy()
+        ratio = self._model.dyn.ratio
+        if 'pinion_angle' in result:
+            result['pinion_angle'] += phi
+        if 'gear_angle' in result:
+            result['gear_angle'] += self._gear_offset + ratio * phi
+        if 'pinion_speed' in result:
+            result['pinion_speed'] += omega
+        if 'gear_speed' in result:
+            result['gear_speed'] += omega * ratio
+        self._add_noise(result)
+        return result
+
     # -- internals: models and anchors --------------------------------------------------
     def _build(self, values, offset, build: Callable | None = None) -> PeriodicModel:
         """
@@ -286,7 +398,8 @@ class Simulator:
         build_model for this simulator's channels and grid, through ``build(fn, *args)``
         if given (the node's worker process), else here.
         """
-        args = (values, self._state_ch, self.sample_rate, offset, self._steps, self._options)
+        args = (values, self._state_ch, self.sample_rate, offset, self._steps, self._options,
+                self._budget)
         return build(build_model, *args) if build is not None else build_model(*args)
 
     def _set_model(self, model: PeriodicModel, n_anchor: int, theta: float,
@@ -443,6 +556,8 @@ class Simulator:
         self._make_block(z, float(self._phase(n)), n, m)
 
     def _state_now(self) -> np.ndarray:
+        if self._stream is not None:
+            return self._stream.state()
         k = self._n
         self._enter(int(self._rev_of(k)))
         phase = float(self._phase(k))
@@ -503,3 +618,20 @@ class Simulator:
             sigma = sa if c.endswith('_accel') else sd if c.endswith('_disp') else 0.0
             if sigma > 0.0:
                 result[c] += sigma * self._rngs[c].standard_normal(len(result[c]))
+
+
+def _check_profile(values: Mapping[str, Any], changed: set[str]) -> list[tuple[float, float]]:
+    """Return the speed profile's points (checked) or []; a speed may not change under one."""
+    flat = values.get('speed_profile') or []
+    points = parse_profile(flat)
+    if (flat and 'pinion_speed_rpm' in changed and 'speed_profile' not in changed
+            and changed != set(values)):
+        raise ParameterError('pinion_speed_rpm', 'a speed_profile is running; set it to [] '
+                                                 '(or to a new profile) together with the speed')
+    return points
+
+
+def _profile_from(flat, t_start: float, rpm_start: float, phi_start: float) -> SpeedProfile:
+    """Return the profile starting at t_start (s) from rpm_start and the angle phi_start."""
+    points = parse_profile(flat) if flat else []
+    return SpeedProfile(float(t_start), float(rpm_start), tuple(points), float(phi_start))
