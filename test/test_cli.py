@@ -77,6 +77,26 @@ def test_table3_output_lists_fem_paper_and_ours():
     assert [r['paper'] for r in rows] == [1.52e8, 1.47e8, 1.38e8]
 
 
+def test_table3_reports_both_theta_f_choices_and_the_tip_loaded_pair():
+    out = gear_vib('stiffness', '--table3').stdout
+    assert 'fillet_foundation_theta_f = flank' in out and 'fillet_foundation_theta_f = rack' in out
+    assert 'tip/h' in out
+    report = json.loads(gear_vib('stiffness', '--table3', '--json').stdout)
+    by = report['table3_by_theta_f']
+    assert report['table3'] == by['flank']['rows']        # the default's own table
+    assert by['rack']['theta_f_rad'][0] > by['flank']['theta_f_rad'][0]
+    for block in by.values():
+        healthy, *cracks = block['rows']
+        assert healthy['ours_tip'] < healthy['ours']      # the tip is below the zone's floor
+        for r in cracks:   # loaded at its tip the cracked tooth loses more than at the floor
+            assert r['ours_tip_ratio'] < r['ours_ratio'] < 1
+    rack = json.loads(gear_vib('stiffness', '--table3', '--json', '-p',
+                               'fillet_foundation_theta_f:=rack').stdout)
+    assert rack['table3'] == by['rack']['rows']
+    proc = gear_vib('stiffness', '-p', 'fillet_foundation_theta_f:=round', check=False)
+    assert proc.returncode == 2 and 'fillet_foundation_theta_f' in proc.stderr
+
+
 @pytest.mark.parametrize('arg,name', [
     ('crack_depth_m:=0.01', 'crack_depth_m'),
     ('module_m:=-1', 'module_m'),

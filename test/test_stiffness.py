@@ -213,7 +213,7 @@ ROWS = table3()
 @pytest.mark.xfail(strict=True, reason=(
     'GAP: the model as published, with r_int 7.6/6.5 mm and a radial flank below the base '
     'circle, gives 1.85e8 N/m for the healthy single-contact minimum, 21 % above the '
-    "paper's 1.52e8 (README, 'Table 3'). Not tuned."))
+    "paper's 1.52e8 (docs/validation.md, 'Table 3'). Not tuned."))
 def test_table3_healthy_within_5_percent():
     assert ROWS[0].ours == pytest.approx(TABLE3[0].paper, rel=0.05)
 
@@ -223,7 +223,8 @@ def test_table3_crack1_ratio_within_3_points():
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "GAP: crack 2 gives a ratio of 0.950 against the paper's 0.908 (4.2 points; README)."))
+    "GAP: crack 2 gives a ratio of 0.952 against the paper's 0.908 (4.4 points; "
+    'docs/validation.md).'))
 def test_table3_crack2_ratio_within_3_points():
     assert abs(ROWS[2].ours_ratio - ROWS[2].paper_ratio) <= 0.03
 
@@ -490,3 +491,137 @@ def test_root_fillet_is_tangent_to_the_flank_and_the_root_circle():
     GearPair.from_params(resolve({'root_fillet_radius_coeff': 0.99 * limit}))
     with pytest.raises(ParameterError):
         GearPair.from_params(resolve({'root_fillet_radius_coeff': 1.01 * limit}))
+
+
+# -- root fillet, crack mouth and theta_f (docs/model.md) ---------------------------------
+def test_crack_mouth_is_at_the_top_of_the_root_fillet():
+    """With a fillet the crack starts where the fillet meets the straight flank."""
+    for coeff in (0.1, 0.3):
+        g = GearPair.from_params(resolve({'root_fillet_radius_coeff': coeff})).pinion
+        rho = coeff * g.module
+        # the fillet circle of radius rho touches the root circle and the radial line at
+        # polar angle alpha2; its tangent point on that line lies at this radius:
+        r_top = math.sqrt((g.root_radius + rho) ** 2 - rho ** 2)
+        q = 0.5e-3
+        m = model(root_fillet_radius_coeff=coeff, crack_depth_m=q, crack_length_m=0.01)
+        cs = m._crack_sections(np.array([q]))
+        assert cs.h_c == pytest.approx(r_top * math.sin(g.alpha2), rel=1e-9)
+        assert float(cs.y_tip[0]) == pytest.approx(
+            r_top * math.cos(g.alpha2) - q * math.cos(m.crack.angle), rel=1e-12)
+
+
+@pytest.mark.parametrize('coeff', [0.1, 0.2, 0.3])
+def test_a_root_fillet_changes_the_crack_ratios_only_moderately(coeff):
+    """
+    A fillet up to 0.3 m changes the Table 3 stiffness reductions by less than a third.
+
+    A crack whose mouth sat where the fillet meets the root circle lay in sections thicker
+    than almost the whole flank and nearly vanished (crack 1 ratio 1.000).
+    """
+    sharp = table3()
+    filleted = table3({'root_fillet_radius_coeff': coeff})
+    for a, b in zip(sharp[1:], filleted[1:]):
+        assert 1 - b.ours_ratio == pytest.approx(1 - a.ours_ratio, rel=1 / 3)
+        assert 1 - b.tip_ratio == pytest.approx(1 - a.tip_ratio, rel=1 / 3)
+
+
+def test_theta_f_choices():
+    """
+    theta_f of the fillet foundation: the modelled flank (default) or the generating rack.
+
+    The rack value is the root-circle half angle of a tooth cut by the standard rack with
+    a full-round tip, rho = 0.25 m / (1 - sin 20 deg), typed in again from the formula.
+    """
+    assert resolve()['fillet_foundation_theta_f'] == 'flank'
+    flank = GearPair.from_params(resolve())
+    rack = GearPair.from_params(resolve({'fillet_foundation_theta_f': 'rack'}))
+    phi = math.radians(20.0)
+    rho = 0.25 / (1 - math.sin(phi))
+    for f, r, z in ((flank.pinion, rack.pinion, 30), (flank.gear, rack.gear, 25)):
+        assert f.foundation_angle == f.alpha2
+        want = (math.pi / 2 + 2 * math.tan(phi) * (1 - rho) + 2 * rho / math.cos(phi)) / z
+        assert r.foundation_angle == pytest.approx(want, rel=1e-12)
+        assert r.y_root == f.y_root  # the cantilever's profile does not change
+    assert rack.pinion.foundation_angle == pytest.approx(0.0944, abs=1e-4)
+    assert rack.gear.foundation_angle == pytest.approx(0.1132, abs=1e-4)
+    # Eq. 11 with the rack's theta_f: S_f and the coefficients both take it
+    g, am = rack.pinion, 0.2
+    tf, hfi = g.foundation_angle, g.root_radius / g.bore_radius
+    x = [a / tf ** 2 + b * hfi ** 2 + c * hfi / tf + d / tf + e * hfi + f
+         for a, b, c, d, e, f in (
+             (-5.574e-5, -1.9986e-3, -2.3015e-4, 4.7702e-3, 0.0271, 6.8045),
+             (60.111e-5, 28.100e-3, -83.431e-4, -9.9256e-3, 0.1624, 0.9086),
+             (-50.952e-5, 185.50e-3, 0.0538e-4, 53.300e-3, 0.2895, 0.9236),
+             (-6.2042e-5, 9.0889e-3, -4.0964e-4, 7.8297e-3, -0.1472, 0.6904))]
+    ratio = (g.base_radius / math.cos(am) - g.root_radius) / (2 * g.root_radius * tf)
+    ref = math.cos(am) ** 2 / (PAIR.face_width * PAIR.youngs_modulus) * (
+        x[0] * ratio ** 2 + x[1] * ratio + x[2] * (1 + x[3] * math.tan(am) ** 2))
+    assert fillet_compliance(g, PAIR.face_width, PAIR.youngs_modulus, am) == pytest.approx(
+        ref, rel=1e-12, abs=0)
+    # a thicker root base is a stiffer foundation: the single-contact floor rises ~15 %
+    k_flank = table3()[0].ours
+    k_rack = table3({'fillet_foundation_theta_f': 'rack'})[0].ours
+    assert 1.10 < k_rack / k_flank < 1.20
+
+
+def test_bad_theta_f_choice_names_the_parameter():
+    with pytest.raises(ParameterError) as err:
+        resolve({'fillet_foundation_theta_f': 'sharp'})
+    assert err.value.name == 'fillet_foundation_theta_f'
+    assert 'flank' in err.value.reason and 'rack' in err.value.reason
+
+
+def _literal_rule_tooth(gear, t_c, e, nu, w):
+    """
+    Return the tooth compliance of a vanishing crack under the literal Eq. 7-8 rule by quad.
+
+    Sections above the mouth take h_x + min(h_x, h_q) with h_q -> h_c: the flank above
+    the mouth is cut down to the mouth's half thickness.
+    """
+    a1 = t_c - gear.alpha2
+    g_mod = e / (2 * (1 + nu))
+    y_c, h_c = (float(v) for v in gear.involute_point(t_c))
+    y0 = gear.root_radius * math.cos(gear.alpha2)
+    h_mouth = y0 * math.tan(gear.alpha2)
+    from scipy.optimize import brentq
+
+    def profile(y):
+        if y <= gear.y_base:
+            return y * math.tan(gear.alpha2)
+        t = brentq(lambda t: float(gear.involute_point(t)[0]) - y, 0.0, gear.roll_tip)
+        return float(gear.involute_point(t)[1])
+
+    def integrand(y, literal):
+        h = profile(y)
+        he = h + min(h, h_mouth) if literal else 2 * h
+        arm = (y_c - y) * math.cos(a1) - h_c * math.sin(a1)
+        return 12 * arm ** 2 / (e * he ** 3) + (1.2 * math.cos(a1) ** 2 / g_mod
+                                                + math.sin(a1) ** 2 / e) / he
+
+    t_mouth = brentq(lambda t: float(gear.involute_point(t)[1]) - h_mouth, gear.alpha2,
+                     gear.roll_tip)
+    kinks = [k for k in (gear.y_base, float(gear.involute_point(t_mouth)[0])) if k < y_c]
+    return [quad(integrand, y0, y_c, args=(lit,), limit=400, epsrel=1e-11, points=kinks)[0]
+            / w for lit in (True, False)]
+
+
+def test_docs_state_what_the_literal_crack_rule_does_to_a_vanishing_crack():
+    """
+    docs/model.md: the literal Eq. 7-8 rule makes a vanishing crack SOFTER than healthy.
+
+    The ratio k/k_healthy of the pair at the pitch point and with the pinion loaded at its
+    tip, from an independent quad of the literal rule; the docs must state both.
+    """
+    from pathlib import Path
+    text = ' '.join((Path(__file__).resolve().parents[1] / 'docs' / 'model.md').read_text()
+                    .split())
+    m = model()
+    for s, where in ((PAIR.s_pitch, 'pitch point'), (PAIR.s_end, 'tip')):
+        t1 = float(PAIR.roll_angles(s)[0])
+        lit, healthy = _literal_rule_tooth(PAIR.pinion, t1, PAIR.youngs_modulus,
+                                           PAIR.poisson_ratio, PAIR.face_width)
+        k = float(m.pair_stiffness(s))
+        ratio = 1 / (1 / k + lit - healthy) / k
+        assert ratio < 1
+        assert f'{ratio:.4f} at the {where}' in text
+    assert 'stiffer than the healthy' not in text

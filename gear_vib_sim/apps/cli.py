@@ -97,11 +97,23 @@ def _stiffness_report(values: dict[str, Any], points_per_mesh: int,
                                          'mean': healthy.mean}
     if with_table3:
         from ..physics.paper import table3
-        report['table3'] = [{
-            'case': r.case.name, 'fem': r.case.fem, 'paper': r.case.paper, 'ours': r.ours,
-            'fem_ratio': r.fem_ratio, 'paper_ratio': r.paper_ratio, 'ours_ratio': r.ours_ratio,
-            'ours_single_contact_mean': r.summary.single_mean, 'ours_path_min': r.summary.min,
-            'ours_path_mean': r.summary.mean} for r in table3(values)]
+        report['fillet_foundation_theta_f'] = values['fillet_foundation_theta_f']
+        report['table3_by_theta_f'] = {}
+        for rule in ('flank', 'rack'):
+            v = dict(values, fillet_foundation_theta_f=rule)
+            pr = GearPair.from_params(v)
+            report['table3_by_theta_f'][rule] = {
+                'theta_f_rad': [pr.pinion.foundation_angle, pr.gear.foundation_angle],
+                'rows': [{
+                    'case': r.case.name, 'fem': r.case.fem, 'paper': r.case.paper,
+                    'ours': r.ours, 'fem_ratio': r.fem_ratio, 'paper_ratio': r.paper_ratio,
+                    'ours_ratio': r.ours_ratio, 'ours_tip': r.tip,
+                    'ours_tip_ratio': r.tip_ratio,
+                    'ours_single_contact_mean': r.summary.single_mean,
+                    'ours_path_min': r.summary.min, 'ours_path_mean': r.summary.mean}
+                    for r in table3(v)]}
+        report['table3'] = report['table3_by_theta_f'][values['fillet_foundation_theta_f']][
+            'rows']
     return report
 
 
@@ -126,14 +138,23 @@ def _print_stiffness(report: dict[str, Any]) -> None:
     print(f"mesh over a revolution, N/m:   min {ms['min']:.4e}  max {ms['max']:.4e}  "
           f"mean {ms['mean']:.4e}   ({report['points_per_mesh']} points per mesh period)")
     if 'table3' in report:
-        print('\nTable 3: stiffness of one tooth pair, N/m (ours: minimum over the '
-              'single-tooth-contact zone)')
-        print(f"{'case':34s} {'FEM':>9s} {'paper':>9s} {'ours':>9s}  "
-              f"{'FEM/h':>6s} {'paper/h':>7s} {'ours/h':>6s}  {'ours-paper':>10s}")
-        for r in report['table3']:
-            print(f"{r['case']:34s} {r['fem']:9.3e} {r['paper']:9.3e} {r['ours']:9.3e}  "
-                  f"{r['fem_ratio']:6.3f} {r['paper_ratio']:7.3f} {r['ours_ratio']:6.3f}  "
-                  f"{100 * (r['ours'] / r['paper'] - 1):+9.1f}%")
+        print('\nTable 3: stiffness of one tooth pair, N/m. ours: minimum over the '
+              'single-tooth-contact zone (the compared statistic);\ntip: the pair with the '
+              'pinion tooth loaded at its tip, where a crack lowers it most.')
+        chosen = report['fillet_foundation_theta_f']
+        for rule, block in report['table3_by_theta_f'].items():
+            tf = block['theta_f_rad']
+            mark = 'the parameter value' if rule == chosen else 'the other choice'
+            print(f'\nfillet_foundation_theta_f = {rule} (theta_f {tf[0]:.4f} / {tf[1]:.4f} '
+                  f'rad, pinion / gear; {mark})')
+            print(f"{'case':34s} {'FEM':>9s} {'paper':>9s} {'ours':>9s}  "
+                  f"{'FEM/h':>6s} {'paper/h':>7s} {'ours/h':>6s}  {'ours-paper':>10s}  "
+                  f"{'tip':>9s} {'tip/h':>6s}")
+            for r in block['rows']:
+                print(f"{r['case']:34s} {r['fem']:9.3e} {r['paper']:9.3e} {r['ours']:9.3e}  "
+                      f"{r['fem_ratio']:6.3f} {r['paper_ratio']:7.3f} {r['ours_ratio']:6.3f}  "
+                      f"{100 * (r['ours'] / r['paper'] - 1):+9.1f}%  "
+                      f"{r['ours_tip']:9.3e} {r['ours_tip_ratio']:6.3f}")
 
 
 def _cmd_stiffness(args: argparse.Namespace) -> int:

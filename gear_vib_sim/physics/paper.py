@@ -20,7 +20,8 @@ width, between FEM (Chaari et al. 2009), the paper's model and ours.  The paper 
 say at which contact position its figure is taken; we compare the MINIMUM OVER THE
 SINGLE-TOOTH-CONTACT ZONE (the floor of the mesh stiffness curve, where one pair alone
 carries the load), chosen before the comparison was made, and print the other statistics
-beside it.
+beside it, among them the pair stiffness with the pinion tooth loaded at its tip (where a
+crack lowers it most).
 
 Pure module: no ROS import.
 """
@@ -62,6 +63,8 @@ class Table3Row:
     paper_ratio: float   # paper / paper healthy
     fem_ratio: float
     summary: Any         # PairSummary with the other statistics
+    tip: float           # pair stiffness, pinion tooth loaded at its tip (end of contact)
+    tip_ratio: float     # tip / healthy tip
 
 
 def table3(values: Mapping[str, Any] | None = None) -> list[Table3Row]:
@@ -72,7 +75,7 @@ def table3(values: Mapping[str, Any] | None = None) -> list[Table3Row]:
     the width of the whole face as in the paper (Wc = W, q0 = q2).
     """
     base = resolve(values)
-    rows, healthy = [], None
+    rows, healthy, healthy_tip = [], None, None
     for case in TABLE3:
         v = dict(base)
         for k in ('crack_depth_m', 'crack_depth_end_m', 'crack_length_m'):
@@ -82,7 +85,10 @@ def table3(values: Mapping[str, Any] | None = None) -> list[Table3Row]:
             v['crack_length_m'] = v['face_width_m']
         model = MeshStiffness.from_params(v)
         summary = summarize_pair(model, cracked=bool(case.crack))
+        tip = float(model.pair_stiffness(model.pair.s_end, cracked=bool(case.crack)))
         healthy = healthy or summary.single_min
+        healthy_tip = healthy_tip or tip
         rows.append(Table3Row(case, summary.single_min, summary.single_min / healthy,
-                              case.paper / TABLE3[0].paper, case.fem / TABLE3[0].fem, summary))
+                              case.paper / TABLE3[0].paper, case.fem / TABLE3[0].fem, summary,
+                              tip, tip / healthy_tip))
     return rows

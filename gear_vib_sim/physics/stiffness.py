@@ -68,7 +68,8 @@ class Crack:
 
     ``depth`` q0 at the face x = W, ``depth_end`` q2 at x = 0 (only for a crack through the
     width), ``length`` Wc along the width from x = W, ``angle`` alpha_c to the centre line
-    (rad), ``start_height`` of the crack mouth above the tooth root along the centre line,
+    (rad), ``start_height`` of the crack mouth along the centre line above the foot of the
+    straight flank (the root circle without a root fillet, the fillet's top with one),
     ``tooth`` the index of the cracked pinion tooth.
     """
 
@@ -114,10 +115,11 @@ class Crack:
             raise ParameterError('crack_depth_end_m', 'q2 must not exceed q0 (Eq. 20: the crack '
                                                       'is deepest at the face where it started)')
         g = pair.pinion
-        if self.start_height > g.y_base - g.y_root + 1e-15:
+        room = g.y_base - g.y_flank_foot
+        if self.start_height > room + 1e-15:
             raise ParameterError('crack_start_height_m',
                                  f'the crack must start below the involute, at most '
-                                 f'{(g.y_base - g.y_root) * 1e3:.4g} mm above the root')
+                                 f'{room * 1e3:.4g} mm above the foot of the flank')
         h_c = g.root_half_thickness(self.start_height)
         limit = h_c / math.sin(self.angle)
         if self.depth >= limit:
@@ -138,9 +140,10 @@ def fillet_compliance(gear: Gear, face_width: float, youngs_modulus: float, alph
     1/Kf of one tooth for load angles ``alpha1`` (Sainsot et al., Eqs. 11-13).
 
     u_f = rb / cos(alpha1) - rf (where the load line crosses the centre line, measured from
-    the root circle), S_f = 2 rf theta_f, h_fi = rf / r_int.
+    the root circle), S_f = 2 rf theta_f, h_fi = rf / r_int; theta_f is
+    :attr:`Gear.foundation_angle` (parameter ``fillet_foundation_theta_f``).
     """
-    theta_f = gear.root_half_angle
+    theta_f = gear.foundation_angle
     hfi = gear.root_radius / gear.bore_radius
     a, b, c, d, e, f = SAINSOT_COEFFS.T
     lmpq = a / theta_f ** 2 + b * hfi ** 2 + c * hfi / theta_f + d / theta_f + e * hfi + f
@@ -255,7 +258,7 @@ class MeshStiffness:
 
     def _crack_sections(self, q: np.ndarray) -> '_CrackSections':
         g = self.pair.pinion
-        y_s = g.y_root + self.crack.start_height
+        y_s = g.y_flank_foot + self.crack.start_height
         h_c = g.root_half_thickness(self.crack.start_height)
         return self._CrackSections(h_q=h_c - q * math.sin(self.crack.angle), h_c=h_c,
                                    y_tip=y_s - q * math.cos(self.crack.angle))

@@ -57,6 +57,8 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
         desc.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
                                            step=1)]
         desc.additional_constraints = f'{int(spec.low)} <= value <= {int(spec.high)}'
+    elif spec.choices:
+        desc.additional_constraints = 'one of: ' + ', '.join(spec.choices)
     return desc
 
 
