@@ -17,7 +17,8 @@ Applications on top of the core and the ROS layer.
 
 ``gear-vib`` (:mod:`.cli`): ``main``; the live demo (:mod:`.demo`): ``Demo``; recordings
 (:mod:`.recording`): ``Recording``, ``save_recording``, ``load_recording``; the indicator
-report of a recording (:mod:`.report`): ``indicator_report``.
+report of a recording (:mod:`.report`): ``indicator_report``; the paper's figures
+(:mod:`.figures`, needs matplotlib): ``make_figures``.
 """
 from .._lazy import lazy_exports
 
@@ -26,6 +27,7 @@ _EXPORTS = {
     'Demo': 'demo',
     **dict.fromkeys(['Recording', 'save_recording', 'load_recording'], 'recording'),
     'indicator_report': 'report',
+    'make_figures': 'figures',
 }
 __all__ = sorted(_EXPORTS)
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

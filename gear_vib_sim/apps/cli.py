@@ -23,6 +23,7 @@ Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.ph
     gear-vib params [--markdown]
     gear-vib simulate [--params-file F] [-p name:=value ...] --duration S --out FILE.npz
     gear-vib indicators FILE.npz [--channel C] [--baseline HEALTHY.npz] [--json]
+    gear-vib figures --out DIR [--update-doc FILE.md]
     gear-vib simulator [--ros-args ...]
     gear-vib monitor [--ros-args ...]
     gear-vib demo [--duration S] [--real-time-factor R]
@@ -237,6 +238,28 @@ def _cmd_indicators(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- figures ----------------------------------------------------------------------------
+def _cmd_figures(args: argparse.Namespace) -> int:
+    try:
+        from .figures import make_figures
+        import matplotlib  # noqa: F401
+    except ImportError as exc:
+        print(f'gear-vib figures: matplotlib is missing ({exc}); install the plot extra: '
+              "pip install 'gear_vib_sim[plot]' (scripts/setup does)", file=sys.stderr)
+        return 1
+
+    def log(message: str) -> None:
+        if not args.quiet:
+            print(f'gear-vib figures: {message}', file=sys.stderr)
+
+    try:
+        make_figures(args.out, doc=args.update_doc, log=log)
+    except (OSError, ValueError) as exc:
+        print(f'gear-vib figures: {exc}', file=sys.stderr)
+        return 2
+    return 0
+
+
 # -- ROS nodes --------------------------------------------------------------------------
 def _cmd_node(module: str) -> Command:
     def run(args: argparse.Namespace) -> int:
@@ -357,6 +380,15 @@ def build_parser() -> argparse.ArgumentParser:
                          "'Method 2' residual")
     ic.add_argument('--json', action='store_true')
     ic.set_defaults(func=_cmd_indicators)
+
+    fg = sub.add_parser('figures', help="the paper's figures: PNG, CSV data and a page "
+                                        '(index.md) with captions (needs the [plot] extra)')
+    fg.add_argument('--out', required=True, metavar='DIR', help='directory to write to')
+    fg.add_argument('--update-doc', metavar='FILE.md',
+                    help='also refresh the generated-figures block of this Markdown file '
+                         '(docs/validation.md), linking the figures in DIR')
+    fg.add_argument('--quiet', action='store_true')
+    fg.set_defaults(func=_cmd_figures)
 
     si = sub.add_parser('simulator', help='run the simulator ROS 2 node (needs the [ros] '
                                           'extra); arguments after it go to ROS, e.g. '
