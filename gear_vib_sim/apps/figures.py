@@ -177,8 +177,9 @@ def _mesh_healthy(base: dict) -> Figure:
         f'angle). Two pairs share the load during {_pct(double, 1)} of each mesh period '
         f'(contact ratio {pr.contact_ratio:.4f}); one pair alone in the rest, where the '
         f'curve has its floor, {_fmt(summary.single_min, 4)} N/m (the statistic compared with '
-        f'Table 3). **Matches:** the shape, stepping between single and double contact '
-        f'once per mesh period (12 deg). **Does not match:** the level: the single-contact '
+        f'Table 3). **Matches:** the alternation between single- and double-tooth '
+        f'engagement the paper describes, once per mesh period (12 deg). **Does not '
+        f'match:** the level: the single-contact '
         f'floor is {100 * (summary.single_min / PAPER_TABLE3_HEALTHY - 1):+.1f} % against '
         f"the paper's {PAPER_TABLE3_HEALTHY:.3g} N/m (Table 3). The mean over a revolution "
         f'is {_fmt(mean, 4)} N/m; with theta_f of a rack-generated tooth '
@@ -267,9 +268,10 @@ def _stiffness_series(base: dict, cracks: Sequence[dict], name: str, title: str,
         f"**Counterpart of the paper's {figs}** ({what}). (a) the stiffness of the pair "
         f'with the cracked pinion tooth over its path of contact, (b) its reduction '
         f'1 - k/k_healthy, (c) the mesh stiffness while the cracked tooth is in mesh '
-        f'(from one mesh period before its entry). **Matches:** the stiffness only falls as '
-        f'the crack grows (at every contact position), and the single-pair curves have the '
-        f"paper's shape. For {labels[last]} the reduction is {_pct(entry[last])} where the "
+        f'(from one mesh period before its entry). **Matches:** the paper\'s "distinct '
+        f'reductions" that increase with the crack: the stiffness only falls as the crack '
+        f'grows, at every contact position. For {labels[last]} the reduction is '
+        f'{_pct(entry[last])} where the '
         f'cracked tooth enters (loaded at its root) and {_pct(exit_[last])} where it leaves '
         f'(loaded at its tip). **Does not match as worded:** the paper puts the largest '
         f'reduction "where the cracked tooth of pinion is just going to engagement", '
@@ -399,7 +401,7 @@ def _impulse_times(series: _Series, i: int) -> np.ndarray:
     return series.runs[0].time[idx]
 
 
-def _response(series: _Series, name: str, paper: str, what: str) -> Figure:
+def _response(series: _Series, name: str, paper: str, what: str, finding: str) -> Figure:
     t = series.runs[0].time
     show = t < 2.0 / series.pinion_hz        # two revolutions, as the paper's window
     idx = series.traces
@@ -437,9 +439,8 @@ def _response(series: _Series, name: str, paper: str, what: str) -> Figure:
         f'{1 / series.pinion_hz:.4f} s); small cracks are hard to see in the raw signal, as '
         f"in the paper: the residual's peak-to-peak is "
         f'{", ".join(_pct(x, 1) for x in p2p)} of the healthy signal\'s for '
-        f'{", ".join(series.label(series.cracks[i]) for i in idx[1:])}. **Does not match:** '
-        f'the impulses are milder than the paper\'s "two distinct impulses"; the paper\'s '
-        f'vertical scale is not given. Healthy: mean {1e6 * h.mean():.2f} \u00b5m, standard '
+        f'{", ".join(series.label(series.cracks[i]) for i in idx[1:])}. {finding}'
+        f'Healthy: mean {1e6 * h.mean():.2f} \u00b5m, standard '
         f'deviation {1e6 * h.std():.3f} \u00b5m. Parameters: {DYN_PARAMS}; crack mouth at '
         f'the root circle, alpha_c = 60 deg.')
     return Figure(name, f'Pinion response, {what}', paper, caption, cols, data, draw,
@@ -503,7 +504,7 @@ def _residuals(width: _Series, depth: _Series) -> Figure:
         f"{t_peak:.1f} deg from the cracked tooth's entry, as it leaves the mesh "
         f'(contact lasts {np.degrees(width.contact_angle):.1f} deg), where the crack lowers '
         "the stiffness most. Its shape hardly changes with the crack's size (bottom: the "
-        'curves are scaled copies): this linear model responds in proportion to the '
+        'curves are nearly scaled copies): this linear model responds in proportion to the '
         "stiffness loss, which is why the residual's kurtosis stays nearly constant "
         "(Figs. 12 and 16 below). In acceleration the largest crack's residual reaches "
         f"{_pct(acc_ratio, 1)} of the healthy signal's peak-to-peak. Parameters: "
@@ -742,8 +743,13 @@ def compute_figures(log: Callable[[str], None] | None = None) -> list[Figure]:
     say('dynamic records done')
     figs += [
         _response(width, 'response_along_width', 'Fig. 11',
-                  'crack along the width, q0 = 1.2 mm'),
-        _response(depth, 'response_in_depth', 'Fig. 15', 'crack in depth, Wc = 15 mm'),
+                  'crack along the width, q0 = 1.2 mm',
+                  '**Does not match (as far as the text tells):** the paper sees "two distinct '
+                  'impulses" in its panels (d) and (e); here the impulse stands out of the raw '
+                  'displacement only in (e), the crack through the width (the paper'
+                  "'s vertical scale is not given). "),
+        _response(depth, 'response_in_depth', 'Fig. 15', 'crack in depth, Wc = 15 mm',
+                  'The paper states no finding of its own for Fig. 15. '),
         _residuals(width, depth),
         _spectra(width, 'spectrum_along_width', 'Figs. 13-14',
                  'crack along the width, q0 = 1.2 mm'),
