@@ -36,7 +36,7 @@ Scheme
   angle only, so they are tabulated once per model over one mesh period of healthy teeth
   plus the periods in which the cracked tooth is in contact (a few thousand 14 x 14
   exponentials), split at every tooth entry, exit and pitch-point crossing, and
-  interpolated linearly in angle inside each piece.  A step that crosses a discontinuity is
+  interpolated in angle inside each piece (cubic, 4 nodes).  A step that crosses a discontinuity is
   split there and its two parts are computed exactly.
 * The steps of a block are chained by a block scan (products within sub-blocks by batched
   matrix products, then across sub-blocks), so numpy does the work in a few large calls.
@@ -67,7 +67,29 @@ from .equations import (GearDynamics, NQ, NX, NZ, SEARCH, SIDE, state_channels,
                         state_derivative, TWO_PI)
 from .speed_profile import SpeedProfile
 
-__all__ = ['SteppingModel', 'SteppingStream', 'quasi_static_drive_torque', 'COMPILED']
+__all__ = ['SteppingModel', 'SteppingStream', 'quasi_static_drive_torque', 'COMPILED',
+           'warm_up']
+
+
+def _box_equaliser() -> np.ndarray:
+    """
+    Return the symmetric 7-tap filter whose response is ``1 / sinc(x)`` to the sixth order.
+
+    x is the frequency over the step rate: the filter undoes the droop of the step means
+    (a box filter).  Its response ``c0 + 2 sum_m c_m cos(2 pi m x)`` matches the series
+    ``x pi / sin(x pi) = 1 + (pi x)^2 / 6 + 7 (pi x)^4 / 360 + 31 (pi x)^6 / 15120 + ...``
+    term by term: a residual of 2.5e-5 at x = 0.133 (the default cut-off), 3e-6 at 0.1.
+    """
+    series = (1.0, 1.0 / 6.0, 7.0 / 360.0, 31.0 / 15120.0)
+    lhs = np.array([[1.0, 2.0, 2.0, 2.0]] + [[0.0] + [m ** (2 * n) for m in (1, 2, 3)]
+                                             for n in (1, 2, 3)])
+    rhs = np.array([1.0] + [series[n] * (-1) ** n * math.factorial(2 * n) / 2 ** (2 * n + 1)
+                            for n in (1, 2, 3)])
+    c = np.linalg.solve(lhs, rhs)
+    return np.concatenate([c[:0:-1], c])
+
+
+_BOX_EQUALISER = _box_equaliser()
 
 _NA = NZ + 1                  # augmented state size: [q, q', 1, alpha]
 _TRANSLATIONS = ('pinion_x', 'pinion_y', 'gear_x', 'gear_y')
@@ -171,7 +193,7 @@ class SteppingModel:
         self._cracked = () if crack.is_healthy else (c, (c + 1) % z)
         healthy_base = ((c + 3) % z) * mesh if self._cracked else 0.0
         bases = [healthy_base] + [p * mesh for p in self._cracked]
-        counts = [max(2, int(math.ceil((hi - lo) / mesh * nodes_per_mesh)) + 1)
+        counts = [max(4, int(math.ceil((hi - lo) / mesh * nodes_per_mesh)) + 1)
                   for lo, hi in zip(self._cuts[:-1], self._cuts[1:])]
         self._piece_n = np.array(counts)
         self._piece_off = np.concatenate([[0], np.cumsum(counts)])[:-1]
@@ -198,6 +220,10 @@ class SteppingModel:
         self._free_aug = np.ascontiguousarray(
             self._expm(self.system(np.zeros(1), False), self.h)[0][:NX, :])
         self._build_cut_sides(bases)
+        d = self._balance
+        self._a_nodes = np.ascontiguousarray(self.system(phi) * d[:, None] / d[None, :])
+        self._a_free = np.ascontiguousarray(
+            self.system(np.zeros(1), False)[0] * d[:, None] / d[None, :])
 
     def _build_cut_sides(self, bases) -> None:
         """
@@ -229,18 +255,40 @@ class SteppingModel:
         """
         Return Magnus-4 propagators (n, 14, 14) of steps of ``h`` centred at ``phi_mid``.
 
-        The Gauss points at +/- sqrt(3)/6 of the step's angle ``omega h`` are kept inside
-        [lo, hi] (the piece of the step) when given.
+        The Gauss points are at +/- sqrt(3)/6 of the step's angle ``omega h``.  With
+        [lo, hi] (the piece of the step) given, a Gauss point outside it (a table node
+        next to a discontinuity) takes the piece's A continued linearly past its end
+        (A and its one-sided slope at the end): the node's propagator is then the smooth
+        function of the angle that the steps inside the piece interpolate.  Clipping the
+        point instead would bias the nodes next to a discontinuity by O(h^2 A'), an error
+        of the first order in h that dominates the tiny quasi-static accelerations of a
+        few rpm.
         """
         phi_mid = np.asarray(phi_mid, dtype=float)
         d = math.sqrt(3.0) / 6.0 * np.asarray(omega) * np.asarray(h)
         p1, p2 = phi_mid - d, phi_mid + d
-        if lo is not None:
-            p1, p2 = np.clip(p1, lo, hi), np.clip(p2, lo, hi)
-        a1, a2 = self.system(p1), self.system(p2)
+        if lo is None:
+            a1, a2 = self.system(p1), self.system(p2)
+        else:
+            a1, a2 = self._continued(p1, lo, hi), self._continued(p2, lo, hi)
         hh = np.asarray(h, dtype=float)[..., None, None] * np.ones(a1.shape[:1])[:, None, None]
         om = 0.5 * hh * (a1 + a2) + (math.sqrt(3) / 12) * hh ** 2 * (a2 @ a1 - a1 @ a2)
         return self._expm(om, 1.0)
+
+    def _continued(self, p, lo, hi) -> np.ndarray:
+        """A14 at angles ``p``, continued linearly past [lo, hi] (see :meth:`_magnus`)."""
+        p = np.asarray(p, dtype=float)
+        pc = np.clip(p, lo, hi)
+        a = self.system(pc)
+        out = np.flatnonzero(p != pc)
+        if len(out):
+            inward = np.where(p[out] < pc[out], 1.0, -1.0)
+            eps = 1e-6 * self.dyn.pair.mesh_period_angle
+            a1 = self.system(pc[out] + inward * eps)
+            a2 = self.system(pc[out] + 2 * inward * eps)
+            slope = (-3 * a[out] + 4 * a1 - a2) / (2 * eps) * inward[:, None, None]
+            a[out] += (p[out] - pc[out])[:, None, None] * slope
+        return a
 
     def _period(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """
@@ -263,10 +311,17 @@ class SteppingModel:
         return k, local
 
     def _index(self, phi: np.ndarray):
-        """Flat table index (j, u) of angles ``phi`` for linear interpolation."""
-        z = self.dyn.pair.pinion.teeth
+        """
+        Return the flat table index j (n,) and weights (n, 4) of angles ``phi``.
+
+        Cubic (4-point Lagrange) interpolation in the angle over the nodes j .. j + 3 of
+        the angle's piece: the error of the interpolated propagator falls as the fourth
+        power of the node spacing (the linear one's as the square would leave an error
+        of a few 1e-6 of the mesh stiffness, which dominates the tiny quasi-static
+        accelerations at a few rpm).
+        """
         k, local = self._period(phi)
-        period = np.mod(k, z).astype(np.intp)
+        period = np.mod(k, self.dyn.pair.pinion.teeth).astype(np.intp)
         piece = np.clip(np.searchsorted(self._cuts, local, side='right') - 1, 0,
                         len(self._cuts) - 2)
         kind = np.zeros(phi.shape, dtype=np.intp)
@@ -276,19 +331,22 @@ class SteppingModel:
         hi = self._cuts[piece + 1] - SIDE
         n = self._piece_n[piece]
         x = np.clip((local - lo) / (hi - lo), 0.0, 1.0) * (n - 1)
-        j = np.minimum(x.astype(np.intp), n - 2)
+        j = np.clip(np.floor(x).astype(np.intp) - 1, 0, n - 4)
+        t = x - j
+        t1, t2, t3 = t - 1.0, t - 2.0, t - 3.0
+        weights = np.stack([-t1 * t2 * t3 / 6.0, t * t2 * t3 / 2.0,
+                            -t * t1 * t3 / 2.0, t * t1 * t2 / 6.0], axis=-1)
         base = self._kind_off[kind] + self._piece_off[piece]
-        return base + j, x - j
+        return base + j, weights
 
     def _lookup(self, phi: np.ndarray, omega: np.ndarray) -> np.ndarray:
         """Return step propagators (n, 12, 14) at mid-angles ``phi`` and speeds ``omega``."""
-        j, u = self._index(phi)
-        u = u[:, None, None]
+        j, wt = self._index(phi)
         w = np.asarray(omega, dtype=float)[:, None, None]
         e = self._e
-        out = e[0, j] + w * (e[1, j] + w * e[2, j])
-        nxt = e[0, j + 1] + w * (e[1, j + 1] + w * e[2, j + 1])
-        out += u * (nxt - out)
+        out = np.zeros((len(j),) + e.shape[2:])
+        for i in range(4):
+            out += wt[:, i, None, None] * (e[0, j + i] + w * (e[1, j + i] + w * e[2, j + i]))
         return out
 
     def _table_for(self, omega: np.ndarray) -> np.ndarray:
@@ -305,26 +363,59 @@ class SteppingModel:
 
     def terms_at(self, phi: np.ndarray) -> np.ndarray:
         """Return the mesh terms (n, 4) at angles ``phi`` (interpolated in the table)."""
-        j, u = self._index(phi)
-        return self._terms[j] + u[:, None] * (self._terms[j + 1] - self._terms[j])
+        j, wt = self._index(phi)
+        return sum(wt[:, i, None] * self._terms[j + i] for i in range(4))
 
     # -- the anti-alias filter -------------------------------------------------------
     def _build_filter(self, cutoff_hz: float) -> None:
+        """
+        Design the decimation FIR of the anti-alias filter (see the module docstring).
+
+        The FIR acts on the means of the sensor channels over the steps (exact for
+        accelerations and velocities: differences of the velocity and displacement
+        states over h; displacements by the Euler-Maclaurin rule): the mean is a box
+        filter whose response ``sinc(f h)`` vanishes at every multiple of the step rate, so
+        what folds onto the band from the neighbourhood of those multiples is attenuated
+        by ``f h / m`` before the FIR.  The FIR: a Kaiser low-pass of even length (its
+        centre on a step node, between two steps), flat to the cut-off, 80 dB down from
+        ``sample_rate - cutoff``, convolved with a 7-tap equaliser of the box's droop
+        (:func:`_box_equaliser`).
+        """
         self.anti_alias_cutoff_hz = cutoff_hz
         self._fir = None
         self.delay = 0
         if cutoff_hz <= 0.0:
             return
-        # flat to the cut-off, 80 dB down from sample_rate - cutoff (what folds onto the
-        # band below the cut-off): the transition is centred on the output's Nyquist
         rate = self.sample_rate * self.substeps
         width = max(self.sample_rate - 2 * cutoff_hz, 0.02 * self.sample_rate) / (0.5 * rate)
         numtaps, beta = scipy.signal.kaiserord(80.0, width)
-        half = int(math.ceil((numtaps - 1) / 2 / self.substeps)) * self.substeps
-        taps = scipy.signal.firwin(2 * half + 1, 0.5 * self.sample_rate,
-                                   window=('kaiser', beta), fs=rate)
-        self._fir = taps
+        half = int(math.ceil((numtaps / 2 + 3) / self.substeps)) * self.substeps
+        lowpass = scipy.signal.firwin(2 * (half - 3), 0.5 * self.sample_rate,
+                                      window=('kaiser', beta), fs=rate)
+        self._fir = np.convolve(lowpass, _BOX_EQUALISER)
         self.delay = half // self.substeps      # output samples of filter delay
+
+    def step_means(self, z: np.ndarray, phi: np.ndarray, terms: np.ndarray) -> np.ndarray:
+        """
+        Return the sensor channels' means over the steps between nodes ``z`` (n + 1, 13).
+
+        Accelerations ``(v1 - v0) / h`` and velocities ``(q1 - q0) / h`` are exact whatever
+        happens inside the step (a discontinuity, a contact event); displacements
+        ``(q0 + q1) / 2 + h (v0 - v1) / 12`` (Euler-Maclaurin, exact for cubics).
+        """
+        h = self.h
+        q, qd = z[:, :NQ], z[:, NQ:NX]
+        out = np.empty((len(self.sensor_rows), len(z) - 1))
+        for i, row in enumerate(self.sensor_rows):
+            body, kind = self.channels[row].rsplit('_', 1)
+            j = _TRANSLATIONS.index(body)
+            if kind == 'accel':
+                out[i] = (qd[1:, j] - qd[:-1, j]) / h
+            elif kind == 'vel':
+                out[i] = (q[1:, j] - q[:-1, j]) / h
+            else:
+                out[i] = 0.5 * (q[1:, j] + q[:-1, j]) + h / 12.0 * (qd[:-1, j] - qd[1:, j])
+        return out
 
     # -- stepping ----------------------------------------------------------------------
     def integrate(self, z0: np.ndarray, t0: float, n_steps: int,
@@ -358,7 +449,8 @@ class SteppingModel:
         rows = np.ascontiguousarray(self._force_rows(terms))
         z = np.empty((n_steps + 1, NZ))
         _chain(np.asarray(z0, dtype=float), self._table_for(omega), j, u, omega, alpha,
-               which, om1, om2, self._balance, self._free_aug, rows, z)
+               which, om1, om2, self._balance, self._free_aug, rows, self._a_nodes,
+               self._a_free, self.h, z)
         return z, phi, terms
 
     def _split_steps(self, phi, omega, split) -> tuple[np.ndarray, np.ndarray]:
@@ -464,16 +556,24 @@ def _expm_batch(a: np.ndarray) -> np.ndarray:
     return out
 
 
-def _chain_py(z0, e, j, u, omega, alpha, which, om1, om2, d, free, rows, z):
+def _chain_py(z0, e, j, u, omega, alpha, which, om1, om2, d, free, rows, a_nodes, a_free,
+              h, z):
     """
     Chain the steps: z[k + 1] = P_k [z[k], alpha_k] (the kernel of :meth:`integrate`).
 
-    P_k (12 x 14) is the table propagator interpolated at (j[k], u[k]) for the speed
-    omega[k] (the polynomial ``e[0] + w e[1] + w^2 e[2] + ...``; a single table ``e[0]`` for
-    one speed); for a split step (which[k] >= 0) the exponentials of the two parts'
-    balanced exponents om1, om2 act on the state (Taylor series of degree 18, the balance
-    ``d``); the free-flight ``free`` is used when the mesh force ``rows[k] . z[k]`` is
-    negative.  z[k, 12] = 1.
+    P_k (12 x 14) is the table propagator interpolated over the nodes j[k] .. j[k] + 3 with
+    the weights u[k] (4,) for the speed omega[k] (the polynomial ``e[0] + w e[1] + w^2 e[2]``;
+    a single table ``e[0]`` for one speed); for a split step (which[k] >= 0) the
+    exponentials of the two parts' balanced exponents om1, om2 act on the state (Taylor
+    series of degree 18, the balance ``d``); the free-flight ``free`` is used when the mesh
+    force ``rows[k] . z[k]`` is negative.  z[k, 12] = 1.
+
+    Contact events: when the force at the step's end node has the other sign, the step is
+    redone in two parts at the instant the force crosses zero (located by three rounds
+    of regula falsi on the force, the states of the parts from the balanced system
+    matrices ``a_nodes`` (interpolated as P_k) and ``a_free``): the event is located within
+    the step instead of at a node, so the state after a contact loss or an impact is of the
+    second order in h instead of the first.
     """
     n = len(j)
     nx = e.shape[2]
@@ -482,7 +582,9 @@ def _chain_py(z0, e, j, u, omega, alpha, which, om1, om2, d, free, rows, z):
     za = np.empty(na)
     v = np.empty(na)
     r = np.empty(na)
+    t = np.empty(na)
     p = np.empty((nx, na))
+    ac = np.empty((na, na))
     for k in range(n):
         za[:nx + 1] = z[k]
         za[nx + 1] = alpha[k]
@@ -501,36 +603,92 @@ def _chain_py(z0, e, j, u, omega, alpha, which, om1, om2, d, free, rows, z):
                         acc = 0.0
                         for b in range(na):
                             acc += om[a, b] * r[b]
-                        p[0, a] = acc                    # scratch row
+                        t[a] = acc
                     for a in range(na):
-                        r[a] = v[a] + p[0, a] / m
+                        r[a] = v[a] + t[a] / m
                 for c in range(na):
                     v[c] = r[c]
             for c in range(nx):
                 z[k + 1, c] = v[c] / d[c]
             z[k + 1, nx] = 1.0
             continue
-        if force < 0.0:
+        contact = force >= 0.0
+        if not contact:
             p[:, :] = free
         else:
             w = omega[k]
             jk = j[k]
-            uk = u[k]
             top = e.shape[0] - 1
             for ri in range(nx):
                 for c in range(na):
-                    a0 = e[top, jk, ri, c]
-                    a1 = e[top, jk + 1, ri, c]
-                    for m in range(top - 1, -1, -1):        # Horner in the speed
-                        a0 = e[m, jk, ri, c] + w * a0
-                        a1 = e[m, jk + 1, ri, c] + w * a1
-                    p[ri, c] = a0 + uk * (a1 - a0)
+                    acc = 0.0
+                    for i in range(4):
+                        a0 = e[top, jk + i, ri, c]
+                        for m in range(top - 1, -1, -1):    # Horner in the speed
+                            a0 = e[m, jk + i, ri, c] + w * a0
+                        acc += u[k, i] * a0
+                    p[ri, c] = acc
         for ri in range(nx):
             acc = 0.0
             for c in range(na):
                 acc += p[ri, c] * za[c]
             z[k + 1, ri] = acc
         z[k + 1, nx] = 1.0
+        end_force = 0.0
+        for c in range(nx + 1):
+            end_force += rows[k + 1, c] * z[k + 1, c]
+        if which[k] >= 0 or (end_force >= 0.0) == contact:
+            continue
+        # a contact event inside the step: the contact system matrix at the step
+        jk = j[k]
+        for a in range(na):
+            for b in range(na):
+                acc = 0.0
+                for i in range(4):
+                    acc += u[k, i] * a_nodes[jk + i, a, b]
+                ac[a, b] = acc
+        lo, hi = 0.0, 1.0
+        g_lo, g_hi = force, end_force
+        theta = 0.5
+        for it in range(4):
+            theta = lo + (hi - lo) * g_lo / (g_lo - g_hi) if g_lo != g_hi else 0.5 * (lo + hi)
+            if it == 3:
+                break
+            # the state at theta in the step's first mode, and its force
+            for c in range(na):
+                v[c] = za[c] * d[c]
+            _taylor(ac if contact else a_free, theta * h, v, r, t)
+            g = 0.0
+            for c in range(nx + 1):
+                g += ((1.0 - theta) * rows[k, c] + theta * rows[k + 1, c]) * r[c] / d[c]
+            if (g >= 0.0) == (g_lo >= 0.0):
+                lo, g_lo = theta, g
+            else:
+                hi, g_hi = theta, g
+        for c in range(na):
+            v[c] = za[c] * d[c]
+        _taylor(ac if contact else a_free, theta * h, v, r, t)
+        for c in range(na):
+            v[c] = r[c]
+        _taylor(a_free if contact else ac, (1.0 - theta) * h, v, r, t)
+        for c in range(nx):
+            z[k + 1, c] = r[c] / d[c]
+        z[k + 1, nx] = 1.0
+
+
+def _taylor_py(a, tau, v, r, t):
+    """Set r = expm(tau a) v by the Taylor series of degree 18 (Horner); t: scratch."""
+    na = len(v)
+    for c in range(na):
+        r[c] = v[c]
+    for m in range(18, 0, -1):
+        for i in range(na):
+            acc = 0.0
+            for b in range(na):
+                acc += a[i, b] * r[b]
+            t[i] = acc
+        for i in range(na):
+            r[i] = v[i] + tau * t[i] / m
 
 
 def _decimate_py(raw, fir, start, sub, out):
@@ -547,13 +705,32 @@ def _decimate_py(raw, fir, start, sub, out):
 
 try:                         # the kernels compiled (a step costs a few hundred flops)
     import numba
+    _taylor = numba.njit(cache=True, nogil=True)(_taylor_py)
     _chain = numba.njit(cache=True, nogil=True)(_chain_py)
     _decimate = numba.njit(cache=True, nogil=True)(_decimate_py)
     COMPILED = True
 except ImportError:          # plain Python: correct, far slower than real time
+    _taylor = _taylor_py
     _chain = _chain_py
     _decimate = _decimate_py
     COMPILED = False
+
+
+def warm_up() -> None:
+    """
+    Load the compiled kernels now (from numba's cache), not at the first stepped block.
+
+    The first call of a compiled kernel in a process loads its machine code (0.1-0.2 s,
+    holding the interpreter lock): a node calls this before its clock starts, so that a
+    later switch to the stepping path does not delay the stream.
+    """
+    na = NZ + 1
+    z = np.zeros((2, NZ))
+    _chain(np.zeros(NZ), np.zeros((1, 4, NX, na)), np.zeros(1, dtype=np.intp),
+           np.zeros((1, 4)), np.zeros(1), np.zeros(1), np.full(1, -1, dtype=np.intp),
+           np.zeros((0, na, na)), np.zeros((0, na, na)), np.ones(na), np.zeros((NX, na)),
+           np.zeros((2, NZ)), np.zeros((4, na, na)), np.zeros((na, na)), 1e-6, z)
+    _decimate(np.zeros((1, 8)), np.zeros(4), 0, 2, np.zeros((1, 2)))
 
 
 class SteppingStream:
@@ -663,7 +840,7 @@ class SteppingStream:
         self._blocks.append((model.outputs(z[sel], phi[sel], terms[sel]), phi[sel],
                              self.profile.omega(t), z[sel]))
         if self._filtering:
-            raw = model.outputs(z[:-1], phi[:-1], terms[:-1], model.sensor_rows)
+            raw = model.step_means(z, phi, terms)
             if self._raw.shape[1] == 0 and not self._raw_blocks:
                 h = self._history             # what the FIR sees before the first node
                 pre = (h[:, -self._half:] if h is not None and h.shape[1] >= self._half

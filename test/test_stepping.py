@@ -1,0 +1,331 @@
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The time-stepping path: accuracy against solve_ivp, speed profiles, bounded cost.
+
+References are solve_ivp DOP853 (rtol 1e-10) on the same equations
+(:func:`gear_vib_sim.physics.reference.solve_reference`), the periodic model where both
+paths apply, and closed forms of the speed profile.
+"""
+import math
+import tracemalloc
+
+from gear_vib_sim.physics import GearDynamics, ParameterError, Simulator
+from gear_vib_sim.physics.cost import plan
+from gear_vib_sim.physics.equations import NX, NZ
+from gear_vib_sim.physics.reference import solve_reference
+from gear_vib_sim.physics.speed_profile import parse_profile, SpeedProfile
+from gear_vib_sim.physics.stepping import _chain_py, COMPILED, SteppingModel
+import numpy as np
+import pytest
+
+FS = 51200.0
+CRACK = {'crack_depth_m': 1e-3, 'crack_length_m': 0.012}
+pytestmark = pytest.mark.timeout(300)
+
+
+def _against_dop853(rpm, seconds, points=(), values=None):
+    """
+    RMS errors of pinion y acceleration and displacement: stepping vs DOP853 (rtol 1e-12).
+
+    Returns ``[(rms error, rms of the reference about its mean), ...]`` for both channels
+    and the floor of the acceleration: 1e-10 of the static mesh force over the pinion's
+    mass.  An acceleration is a difference of forces of the order of the static mesh
+    force computed from states held to float64; at a few rpm the acceleration itself is
+    only ~1e-9 of that force per mass, so its error cannot fall below such a floor.
+    """
+    vals = {'pinion_speed_rpm': rpm, **CRACK, **(values or {})}
+    dyn = GearDynamics(vals)
+    top = max([rpm] + [p[1] for p in points])
+    model = SteppingModel(dyn, ['pinion_y_accel', 'pinion_y_disp'], FS, 0.0,
+                          omega_max=top * math.pi / 30)
+    profile = SpeedProfile(0.0, rpm, tuple(points), 0.0)
+    z0 = model.static_state(0.0)
+    n = int(seconds * FS) * model.substeps
+    z, phi, terms = model.integrate(z0, 0.0, n, profile)
+    sel = np.arange(0, n + 1, model.substeps)
+    y = model.outputs(z[sel], phi[sel], terms[sel])
+    ref, _ = solve_reference(dyn, z0[:NX], 0.0, sel * model.h, rtol=1e-12,
+                             profile=profile if points else None)
+    yr = model.outputs(np.concatenate([ref, np.ones((len(ref), 1))], axis=1), phi[sel],
+                       terms[sel])
+    floor = 1e-10 * dyn.load / dyn.rb2 / dyn.mass[1]
+    return [(float(np.sqrt(np.mean((a - b) ** 2))), float(np.std(b)))
+            for a, b in zip(y, yr)], floor
+
+
+@pytest.mark.parametrize('rpm, seconds, points', [
+    (2000.0, 0.03, ()),                               # where the table path also works
+    (30.0, 0.05, ()),
+    (1.0, 0.05, ()),
+    (300.0, 0.06, ((0.06, 1110.0),)),                 # run-ups of 13500 rpm/s
+    (10.0, 0.06, ((0.06, 820.0),)),
+], ids=['2000rpm', '30rpm', '1rpm', 'ramp-300-1110', 'ramp-10-820'])
+def test_stepping_agrees_with_dop853(rpm, seconds, points):
+    """
+    Agree with DOP853 within 5e-5 of the signal's RMS (a crack on).
+
+    Plus the float64 floor for the acceleration (see :func:`_against_dop853`).
+    """
+    ((e_acc, s_acc), (e_disp, s_disp)), floor = _against_dop853(rpm, seconds, points)
+    assert e_acc < 5e-5 * s_acc + floor, (e_acc / s_acc, floor / s_acc)
+    assert e_disp < 5e-5 * s_disp, e_disp / s_disp
+
+
+def _contact_loss_errors(steps_per_period):
+    """
+    Return the errors of a run with contact loss and the samples with the teeth apart.
+
+    The load dropped from 60 to 2 N m at 2000 rpm: the teeth, deflected for 60 N m, fly
+    apart and impact again.  The errors: relative RMS against DOP853 of the pinion y
+    acceleration, displacement and mesh force.
+    """
+    dyn = GearDynamics({**CRACK, 'load_torque_nm': 2.0})
+    model = SteppingModel(dyn, ['pinion_y_accel', 'pinion_y_disp', 'mesh_force'], FS, 0.0,
+                          steps_per_period=steps_per_period)
+    z0 = SteppingModel(GearDynamics({**CRACK}), ['pinion_y_disp'], FS, 0.0).static_state(0.0)
+    n = int(0.01 * FS) * model.substeps
+    z, phi, terms = model.integrate(z0, 0.0, n, SpeedProfile.constant(2000.0))
+    sel = np.arange(0, n + 1, model.substeps)
+    y = model.outputs(z[sel], phi[sel], terms[sel])
+    ref, _ = solve_reference(dyn, z0[:NX], 0.0, sel * model.h, rtol=1e-11)
+    yr = model.outputs(np.concatenate([ref, np.ones((len(ref), 1))], axis=1), phi[sel],
+                       terms[sel])
+    errors = [np.sqrt(np.mean((a - b) ** 2)) / np.std(b) for a, b in zip(y, yr)]
+    return np.array(errors), int(np.sum(yr[2] == 0.0))
+
+
+def test_contact_loss_is_located_inside_a_step():
+    """
+    Follow DOP853 through impacts within 5e-3 at the default step, the error as h^2.
+
+    A contact event located at a node instead would be of the first order: an error of
+    0.5 at the default step.
+    """
+    coarse, apart = _contact_loss_errors(12.0)
+    fine, _ = _contact_loss_errors(24.0)
+    assert apart > 50, 'no contact loss: the test does not test it'
+    assert np.all(coarse < 5e-3), coarse
+    assert np.all(fine < coarse / 3.0), (coarse, fine)
+
+
+def test_both_paths_give_the_same_point_samples_at_2000_rpm():
+    """With the anti-alias filter off the stepping path samples the same physics: 4e-6."""
+    ch = ['pinion_y_accel', 'pinion_y_disp']
+    table = Simulator({'anti_alias_cutoff_hz': 0.0}, channels=ch)
+    stepped = Simulator({'anti_alias_cutoff_hz': 0.0}, channels=ch, build_memory_mb=16)
+    assert not table.stepping and stepped.stepping
+    a, b = table.step(1536 * 30), stepped.step(1536 * 30)
+    for c in ch:                      # the last 10 revolutions: start-up transient gone
+        x, y = a[c][-15360:], b[c][-15360:]
+        assert np.std(x - y) / np.std(x) < 2e-5, c
+
+
+def test_stepped_filter_keeps_the_band_below_the_cutoff():
+    """
+    Filter as the periodic model's ideal filter does below the cut-off.
+
+    The anti-alias filter of the stepping path against the periodic model's exact
+    continuous-time (ideal) filter: every mesh harmonic up to the cut-off (20.48 kHz)
+    within 1e-4 of the largest line (point samples of the steps, instead of their means,
+    would leave aliases of 4e-3 of it); above the cut-off the FIR's transition band passes
+    what the ideal filter removes, below the unfiltered line.
+    """
+    ch = ['pinion_y_accel']
+
+    def harmonics(values, **kw):
+        a = Simulator(values, channels=ch, **kw).step(1536 * 60)['pinion_y_accel']
+        return np.abs(np.fft.rfft(a[-1536 * 20:].reshape(20, 1536).mean(0)))
+
+    table, stepped = harmonics({}), harmonics({}, build_memory_mb=16)
+    raw = harmonics({'anti_alias_cutoff_hz': 0.0}, build_memory_mb=16)
+    big = table.max()
+    shaft_hz = 2000.0 / 60.0
+    for order in range(30, 768, 30):                   # 30 teeth: the mesh harmonics
+        if order * shaft_hz <= 20480.0:
+            assert abs(stepped[order] - table[order]) < 1e-4 * big, order
+        else:
+            assert table[order] < 1e-12 * big and stepped[order] < raw[order], order
+
+
+def test_output_does_not_depend_on_chunking_on_the_stepping_path():
+    ch = ['pinion_y_accel', 'pinion_y_disp', 'pinion_angle', 'pinion_speed', 'mesh_force']
+    for prof in ([], [0.3, 600.0]):
+        v = {'pinion_speed_rpm': 300.0, 'speed_profile': prof, 'noise_accel_mps2': 1.0}
+        a = Simulator(v, channels=ch, build_memory_mb=16)
+        b = Simulator(v, channels=ch, build_memory_mb=16)
+        assert a.stepping
+        xa = a.step(30000)
+        parts = [b.step(n) for n in (1, 999, 3333, 7000, 8667, 10000)]
+        for c in xa:
+            assert np.array_equal(xa[c], np.concatenate([p[c] for p in parts])), (prof, c)
+
+
+def test_the_compiled_kernel_is_the_python_one():
+    """The numba kernel and its plain-Python source give the same states."""
+    if not COMPILED:
+        pytest.skip('numba is not installed: the plain kernel is the only one')
+    s = Simulator({'pinion_speed_rpm': 100.0, **CRACK})
+    m = s.model
+    prof = SpeedProfile(0.0, 100.0, ((0.05, 900.0),), 0.0)
+    z, _, _ = m.integrate(m.static_state(0.0), 0.0, 3000, prof)
+    # the same steps through the Python function
+    import gear_vib_sim.physics.stepping as st
+    compiled = st._chain
+    try:
+        st._chain = _chain_py
+        z2, _, _ = m.integrate(m.static_state(0.0), 0.0, 3000, prof)
+    finally:
+        st._chain = compiled
+    assert np.allclose(z, z2, rtol=1e-12, atol=1e-300)
+
+
+# -- speed profiles -------------------------------------------------------------------------
+def test_a_run_up_from_10_to_3000_rpm_is_followed_by_the_shaft():
+    """
+    Follow a run-up from 10 to 3000 rpm over 10 s.
+
+    The shaft speed (the angle channel's slope over 0.1 s) within 1 % above 500 rpm; the
+    nominal angle is the exact integral; the model ends in the profile's last speed.
+    """
+    s = Simulator({'speed_profile': [0.0, 10.0, 10.0, 3000.0]},
+                  channels=['pinion_angle', 'pinion_y_accel'])
+    assert s.stepping
+    angle = np.concatenate([s.step(5120)['pinion_angle'] for _ in range(105)])
+    t = np.arange(len(angle)) / FS
+    win = 5120
+    for k in range(10, 100):
+        sl = slice(k * win, (k + 1) * win)
+        slope = np.polyfit(t[sl], angle[sl], 1)[0] * 30 / math.pi
+        want = 10.0 + (3000.0 - 10.0) * (t[sl].mean() / 10.0)
+        if want > 500.0:
+            assert slope == pytest.approx(want, rel=0.01), (k, slope, want)
+    assert s.profile_done and s.profile_end_rpm == 3000.0
+    assert s.nominal_rpm == pytest.approx(3000.0, rel=1e-12)
+    # nominal angle: 10 rpm for the start, the trapezoid of the ramp
+    expected = (10.0 + 3000.0) / 2 * 10.0 / 60.0 * 2 * math.pi
+    assert angle[int(10 * FS)] == pytest.approx(expected, rel=1e-3)
+
+
+def test_profile_angle_is_the_integral_of_its_speed():
+    p = SpeedProfile(2.0, 2000.0, tuple(parse_profile([0.0, 10.0, 10.0, 3000.0])), 1.0)
+    t = np.linspace(2.0, 15.0, 13001)
+    w = p.omega(t)
+    integral = 1.0 + np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(t))])
+    assert np.allclose(p.angle(t), integral, rtol=1e-9, atol=1e-6)
+    assert float(p.omega(2.0)) == pytest.approx(10 * math.pi / 30)
+    assert float(p.alpha(5.0)) == pytest.approx((3000 - 10) * math.pi / 30 / 10)
+    assert float(p.alpha(13.0)) == 0.0 and p.t_end == 12.0
+
+
+@pytest.mark.parametrize('flat, word', [
+    ([1.0], 'pairs'), ([1.0, 100.0, 0.5, 200.0], 'increasing'), ([-1.0, 100.0], '>= 0'),
+    ([1.0, 0.5], 'outside'), ([1.0, 30000.0], 'outside'), ([float('nan'), 10.0], 'finite'),
+])
+def test_bad_profiles_are_refused_with_the_parameter_named(flat, word):
+    with pytest.raises(ParameterError, match=word) as err:
+        Simulator({}).prepare({'speed_profile': flat})
+    assert err.value.name == 'speed_profile'
+
+
+def test_a_speed_cannot_change_under_a_running_profile():
+    s = Simulator({'speed_profile': [10.0, 1000.0]})
+    with pytest.raises(ParameterError, match='speed_profile is running') as err:
+        s.prepare({'pinion_speed_rpm': 500.0})
+    assert err.value.name == 'pinion_speed_rpm'
+    s.prepare({'pinion_speed_rpm': 500.0, 'speed_profile': []})   # together: fine
+
+
+# -- bounded cost ---------------------------------------------------------------------------
+def test_one_rpm_builds_in_bounded_memory():
+    """
+    Build and run 1 rpm for a second within 100 MB.
+
+    A tabulated revolution at 1 rpm would need a (8 million x 14 x 14) array (12.9 GB):
+    the model is stepped instead.
+    """
+    s = Simulator({}, channels=['pinion_y_accel', 'pinion_angle'])
+    tracemalloc.start()
+    try:
+        s.apply(s.prepare({'pinion_speed_rpm': 1.0}))
+        out = s.step(51200)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert s.stepping and peak < 100e6, peak
+    assert np.all(np.isfinite(out['pinion_y_accel']))
+
+
+@pytest.mark.parametrize('rpm, channels', [(2000.0, 9), (900.0, 9), (2137.0, 3)])
+def test_the_table_estimate_is_not_below_a_real_build(rpm, channels):
+    """Peak memory of a real build (tracemalloc) within the estimate that chose it."""
+    from gear_vib_sim.physics import CHANNELS
+    values = {'pinion_speed_rpm': rpm, **CRACK}
+    chans = [c for c in CHANNELS if c != 'time_s'][:channels]
+    how = plan(Simulator(values, channels=chans).params, len(chans), FS, 1e6, 1e6)
+    assert how.path == 'table'
+    tracemalloc.start()
+    try:
+        Simulator(values, channels=chans)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak / 1e6 <= how.memory_mb, (peak / 1e6, how.memory_mb)
+    assert peak / 1e6 >= 0.5 * how.memory_mb        # and not absurdly pessimistic
+
+
+@pytest.mark.parametrize('name, value', [
+    ('pinion_inertia_kgm2', 1e-9), ('pinion_mass_kg', 1e-4), ('gear_mass_kg', 1e-4)])
+def test_values_no_path_can_run_are_refused_with_the_nearest_that_can(name, value):
+    s = Simulator({})
+    with pytest.raises(ParameterError, match='nearest') as err:
+        s.prepare({name: value})
+    assert err.value.name == name
+    nearest = float(err.value.reason.rsplit('about ', 1)[1])
+    s.apply(s.prepare({name: nearest * 1.2}))         # just inside: builds
+    assert np.all(np.isfinite(s.step(2048)['pinion_y_accel']))
+
+
+def test_the_quasi_static_start_has_no_impact():
+    """
+    Start a stepped stream at rest in its quasi-static state, without an impact.
+
+    The teeth in contact from the first sample, the mesh force near the load's.
+    """
+    m = Simulator({'pinion_speed_rpm': 1.0}).model
+    z0 = m.static_state(0.0)
+    assert z0.shape == (NZ,)
+    dyn = m.dyn
+    z, phi, terms = m.integrate(z0, 0.0, 3000, SpeedProfile.constant(1.0))
+    n = terms[:, 0] * (z[:, :6] @ dyn.g) + dyn.cm * (z[:, 6:12] @ dyn.g)
+    assert np.all(n > 0) and abs(n[0] / (dyn.load / dyn.rb2) - 1) < 0.05
+
+
+def test_a_channel_change_on_the_stepping_path_keeps_streaming():
+    """
+    Keep streaming after a channel change on the stepping path.
+
+    With other channels (or another step rate) the new stream's FIR does not take the old
+    stream's step means (a different row count would break it).
+    """
+    s = Simulator({'pinion_speed_rpm': 300.0}, build_memory_mb=16)
+    assert s.stepping
+    s.step(3000)
+    for channels in (['pinion_y_accel'], ['pinion_y_accel', 'gear_y_disp', 'gear_x_accel']):
+        s.apply(s.prepare({}, channels=['pinion_angle', *channels]))
+        out = s.step(3000)
+        assert all(np.all(np.isfinite(out[c])) for c in channels)
+    s.apply(s.prepare({'pinion_mass_kg': 0.1}))        # more steps per sample
+    assert np.all(np.isfinite(s.step(3000)['gear_x_accel']))
