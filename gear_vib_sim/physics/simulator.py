@@ -44,7 +44,7 @@ from .propagation import PeriodicModel
 from .speed_profile import parse_profile, RPM_TO_RAD_S, SpeedProfile
 from .stepping import SteppingModel, SteppingStream
 from .trajectories import linear_track, nonlinear_track, Track
-from .validation import check_anti_alias
+from .validation import check_anti_alias, check_profile
 
 __all__ = ['Simulator', 'Prepared', 'build_model']
 
@@ -54,19 +54,21 @@ _DROP = 1e-13        # relative size below which a transient is dropped
 def build_model(values: Mapping[str, Any], state_channels: Sequence[str], sample_rate: float,
                 phase_offset: float | None, steps_per_period: float,
                 options: Mapping[str, Any] | None = None,
-                budget: tuple[float, float] = (512.0, 4.0)):
+                budget: tuple[float, float] = (512.0, 4.0), changed=None):
     """
     Build the model of one set of parameters (module level, so a worker can run it).
 
     A :class:`PeriodicModel` (a tabulated revolution) when a constant speed's build fits
     ``budget`` = (build_memory_mb, build_time_s), else a :class:`SteppingModel`
-    (:func:`.cost.plan`); the plan is kept as ``model.plan``.
+    (:func:`.cost.plan`); the plan is kept as ``model.plan``.  ``changed``: the names of
+    the parameters that changed, blamed when nothing fits.
     """
     check_anti_alias({'sample_rate_hz': sample_rate, **dict(values)})
     dyn = GearDynamics(values, **dict(options or {}))
     profile = values.get('speed_profile') or []
     how = plan(dyn.values, len(state_channels), sample_rate, budget[0], budget[1],
-               stepping=bool(profile), dyn=dyn, steps_per_period=steps_per_period)
+               stepping=bool(profile), dyn=dyn, steps_per_period=steps_per_period,
+               changed=None if changed is None else set(changed))
     cutoff = float(dyn.values.get('anti_alias_cutoff_hz', 0.0))
     if how.path == 'table':
         model = PeriodicModel(dyn, state_channels, sample_rate, phase_offset,
@@ -93,6 +95,7 @@ class Prepared:
     base: dict
     changes: dict
     model: Any
+    channels: tuple[str, ...] | None = None     # a new channel set, or None (unchanged)
 
 
 @dataclass
@@ -136,13 +139,8 @@ class Simulator:
         self._budget = (float(build_memory_mb), float(build_time_s))
         self._stream: SteppingStream | None = None
         self._gear_offset = 0.0
-        _check_profile(self._values, set(self._values))
-        chans = list(CHANNELS if channels is None else channels)
-        for c in chans:
-            if c not in CHANNELS:
-                raise ParameterError('channels', f'unknown channel {c!r}; known: '
-                                                 f'{", ".join(CHANNELS)}')
-        self.channels = tuple(dict.fromkeys(['time_s'] + chans))
+        check_profile(self._values)
+        self.channels = self._channel_list(channels)
         self._state_ch = state_channels(self.channels)
         self._options = model_options
         self._steps = steps_per_period
@@ -204,7 +202,18 @@ class Simulator:
             return
         self._restart(z)
 
-    def prepare(self, changes: Mapping[str, Any], build: Callable | None = None) -> Prepared:
+    def set_budget(self, build_memory_mb: float, build_time_s: float) -> None:
+        """Set the budgets that choose the path of the next builds (:func:`.cost.plan`)."""
+        self._budget = (float(build_memory_mb), float(build_time_s))
+
+    @property
+    def profile_end_rpm(self) -> float:
+        """Return the speed at which the running speed profile ends (rpm)."""
+        s = self._stream
+        return s.profile.rpm_end if s is not None else self._values['pinion_speed_rpm']
+
+    def prepare(self, changes: Mapping[str, Any], build: Callable | None = None,
+                channels: Sequence[str] | None = None) -> Prepared:
         """
         Validate ``changes`` and build the new operating point.
 
@@ -226,9 +235,21 @@ class Simulator:
         values = dict(base)
         values.update(checked)
         check_anti_alias(values)
-        _check_profile(values, set(checked))
-        if all(values[k] == base[k] or k.startswith('noise_') for k in values):
+        check_profile(values, set(checked))
+        new_channels = None
+        if channels is not None:
+            new_channels = self._channel_list(channels)
+            if new_channels == self.channels:
+                new_channels = None
+        if new_channels is None and all(values[k] == base[k] or k.startswith('noise_')
+                                        for k in values):
             return Prepared(values, base, checked, self._model)
+        if new_channels is not None:
+            offset = self._offset if self._stream is None and self._aligned and (
+                values['pinion_speed_rpm'] == base['pinion_speed_rpm']) else None
+            return Prepared(values, base, checked,
+                            self._build(values, offset, build, state_channels(new_channels)),
+                            new_channels)
         offset = self._offset if (self._stream is None and self._aligned and
                                   values['pinion_speed_rpm'] == base['pinion_speed_rpm']
                                   ) else None
@@ -279,7 +300,7 @@ class Simulator:
         z = self._state_now()
         theta, omega = self._nominal_now()
         theta_g = self._nominal_gear(theta)
-        history = self._stream.sensor_history() if self._stream is not None else None
+        history = _fir_history(self._stream, new)
         ratio = new.dyn.ratio
         if isinstance(new, SteppingModel):
             values = prepared.values
@@ -295,6 +316,9 @@ class Simulator:
         z[NQ + 4] += omega - omega_new
         z[NQ + 5] += (omega - omega_new) * ratio
         self._values = prepared.values
+        if prepared.channels is not None:
+            self.channels = prepared.channels
+            self._state_ch = state_channels(self.channels)
         if profile is not None:
             self._model = new
             self._gear_offset = theta_g - ratio * theta
@@ -349,7 +373,16 @@ class Simulator:
 
     @property
     def nominal_rpm(self) -> float:
-        """Return the nominal pinion speed at the next sample (rpm; a profile's in effect)."""
+        """
+        Return the nominal pinion speed at the next sample (rpm; a profile's in effect).
+
+        At a constant speed (and at the end of a profile) the parameter's value exactly.
+        """
+        s = self._stream
+        if s is None or not s.profile.points:
+            return float(self._values['pinion_speed_rpm'])
+        if self.profile_done:
+            return float(s.profile.rpm_end)
         return self._nominal_now()[1] / RPM_TO_RAD_S
 
     @property
@@ -390,16 +423,29 @@ class Simulator:
         self._add_noise(result)
         return result
 
+    @staticmethod
+    def _channel_list(channels: Sequence[str] | None) -> tuple[str, ...]:
+        chans = list(CHANNELS if channels is None else channels)
+        for c in chans:
+            if c not in CHANNELS:
+                raise ParameterError('channels', f'unknown channel {c!r}; known: '
+                                                 f'{", ".join(CHANNELS)}')
+        return tuple(dict.fromkeys(['time_s'] + chans))
+
     # -- internals: models and anchors --------------------------------------------------
-    def _build(self, values, offset, build: Callable | None = None) -> PeriodicModel:
+    def _build(self, values, offset, build: Callable | None = None,
+               state_ch: Sequence[str] | None = None):
         """
         Run build_model for this simulator's channels and grid.
 
         build_model for this simulator's channels and grid, through ``build(fn, *args)``
         if given (the node's worker process), else here.
         """
-        args = (values, self._state_ch, self.sample_rate, offset, self._steps, self._options,
-                self._budget)
+        before = self.__dict__.get('_values') or {}
+        changed = sorted(k for k in values if k in before and values[k] != before[k])
+        args = (values, list(self._state_ch if state_ch is None else state_ch),
+                self.sample_rate, offset, self._steps, self._options, self._budget,
+                changed or None)
         return build(build_model, *args) if build is not None else build_model(*args)
 
     def _set_model(self, model: PeriodicModel, n_anchor: int, theta: float,
@@ -605,7 +651,8 @@ class Simulator:
     def _setup_noise(self) -> None:
         v = self._values
         cfg = (v['noise_seed'], v['noise_accel_mps2'], v['noise_disp_m'])
-        if self._noise_cfg is None or self._noise_cfg[0] != cfg[0]:
+        if (self._noise_cfg is None or self._noise_cfg[0] != cfg[0]
+                or set(self._rngs) != set(self._state_ch)):
             self._rngs = {c: np.random.default_rng([cfg[0], CHANNELS.index(c)])
                           for c in self._state_ch}
         self._noise_cfg = cfg
@@ -620,15 +667,21 @@ class Simulator:
                 result[c] += sigma * self._rngs[c].standard_normal(len(result[c]))
 
 
-def _check_profile(values: Mapping[str, Any], changed: set[str]) -> list[tuple[float, float]]:
-    """Return the speed profile's points (checked) or []; a speed may not change under one."""
-    flat = values.get('speed_profile') or []
-    points = parse_profile(flat)
-    if (flat and 'pinion_speed_rpm' in changed and 'speed_profile' not in changed
-            and changed != set(values)):
-        raise ParameterError('pinion_speed_rpm', 'a speed_profile is running; set it to [] '
-                                                 '(or to a new profile) together with the speed')
-    return points
+def _fir_history(stream: SteppingStream | None, new) -> np.ndarray | None:
+    """
+    Return what the anti-alias FIR of ``new`` sees before its first sample, or None.
+
+    The step means of the running stream, when they are the same channels at the same step
+    rate (else the new stream holds its first value, as a stream that starts does).
+    """
+    if stream is None or not isinstance(new, SteppingModel):
+        return None
+    old = stream.model
+    if (old.substeps != new.substeps or old.sample_rate != new.sample_rate
+            or [old.channels[i] for i in old.sensor_rows]
+            != [new.channels[i] for i in new.sensor_rows]):
+        return None
+    return stream.sensor_history()
 
 
 def _profile_from(flat, t_start: float, rpm_start: float, phi_start: float) -> SpeedProfile:

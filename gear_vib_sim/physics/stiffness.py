@@ -111,9 +111,10 @@ class Crack:
         if self.length > w * (1 + 1e-9):
             raise ParameterError('crack_length_m', f'{self.length * 1e3:.4g} mm is longer than '
                                                    f'the face width {w * 1e3:.4g} mm')
-        if self.through_width(w) and self.depth_end > self.depth:
-            raise ParameterError('crack_depth_end_m', 'q2 must not exceed q0 (Eq. 20: the crack '
-                                                      'is deepest at the face where it started)')
+        if self.depth_end > self.depth:
+            raise ParameterError('crack_depth_end_m', 'q2 must not exceed q0, crack_depth_m (Eq. '
+                                                      '20: the crack is deepest at the face '
+                                                      'where it started)')
         g = pair.pinion
         room = g.y_base - g.y_flank_foot
         if self.start_height > room + 1e-15:
