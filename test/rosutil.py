@@ -32,7 +32,7 @@ from gear_vib_sim.signal_processing.stream import decode
 import numpy as np
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import GetParameters, SetParameters
+from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -57,11 +57,20 @@ class NodeProcess:
     """A node started as a user starts it, in its own process."""
 
     def __init__(self, module: str, *ros_args: str, cmd: list[str] | None = None,
-                 env: dict | None = None):
+                 env: dict | None = None, data_limit_bytes: int | None = None):
         argv = cmd or [sys.executable, '-m', f'gear_vib_sim.ros.{module}']
+
+        def limit():                  # a memory cap for the node and what it starts
+            import resource
+            resource.setrlimit(resource.RLIMIT_DATA, (data_limit_bytes, data_limit_bytes))
         self.proc = subprocess.Popen(argv + (['--ros-args', *ros_args] if ros_args else []),
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                     text=True, env=node_env(env), cwd=ROOT)
+                                     text=True, env=node_env(env), cwd=ROOT,
+                                     preexec_fn=limit if data_limit_bytes else None)
+
+    def descendants(self) -> list[int]:
+        """Return the pids of the processes this node started (and theirs), from /proc."""
+        return descendants(self.proc.pid)
 
     def stop(self, sig=signal.SIGINT, timeout=10.0) -> tuple[int, str, str]:
         if self.proc.poll() is None:
@@ -82,6 +91,54 @@ class NodeProcess:
     def __exit__(self, *exc):
         if self.proc.poll() is None:
             self.stop()
+
+
+def _ppids() -> dict[int, tuple[int, str]]:
+    """Return {pid: (parent pid, state)} of every process, from /proc."""
+    out = {}
+    for d in Path('/proc').iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / 'stat').read_text()
+            except OSError:
+                continue
+            fields = stat.rsplit(')', 1)[1].split()
+            out[int(d.name)] = (int(fields[1]), fields[0])
+    return out
+
+
+def descendants(pid: int) -> list[int]:
+    """Return the pids of the live descendants of ``pid``."""
+    table = _ppids()
+    found, frontier = [], [pid]
+    while frontier:
+        p = frontier.pop()
+        kids = [c for c, (pp, st) in table.items() if pp == p and st != 'Z']
+        found += kids
+        frontier += kids
+    return found
+
+
+def alive(pid: int) -> bool:
+    """Return True if ``pid`` is a process that is not a zombie."""
+    try:
+        stat = Path(f'/proc/{pid}/stat').read_text()
+    except OSError:
+        return False
+    return stat.rsplit(')', 1)[1].split()[0] != 'Z'
+
+
+def tree_rss_bytes(pid: int) -> int:
+    """Return the resident memory of ``pid`` and its descendants (bytes)."""
+    total = 0
+    for p in [pid, *descendants(pid)]:
+        try:
+            for line in Path(f'/proc/{p}/status').read_text().splitlines():
+                if line.startswith('VmRSS:'):
+                    total += int(line.split()[1]) * 1024
+        except OSError:
+            pass
+    return total
 
 
 def block_of(msg: Float64MultiArray):
@@ -139,6 +196,13 @@ class Probe:
         req.parameters = [ParameterMsg(name=k, value=to_value(v)) for k, v in values.items()]
         return self.call(SetParameters, f'{node_name}/set_parameters', req).results
 
+    def set_parameters_atomically(self, node_name: str, **values):
+        """As one atomic SetParametersAtomically call: all or none; returns the result."""
+        req = SetParametersAtomically.Request()
+        req.parameters = [ParameterMsg(name=k, value=to_value(v)) for k, v in values.items()]
+        return self.call(SetParametersAtomically, f'{node_name}/set_parameters_atomically',
+                         req).result
+
     def get_parameters(self, node_name: str, *names):
         req = GetParameters.Request()
         req.names = list(names)
@@ -151,7 +215,15 @@ class Probe:
         rclpy.try_shutdown(context=self.context)
 
 
+def doubles(*xs: float) -> ParameterValue:
+    """Return a double-array parameter value (also the empty one, which a list cannot tell)."""
+    return ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY,
+                          double_array_value=[float(x) for x in xs])
+
+
 def to_value(v) -> ParameterValue:
+    if isinstance(v, ParameterValue):
+        return v
     if isinstance(v, bool):
         return ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=v)
     if isinstance(v, int):
@@ -160,6 +232,12 @@ def to_value(v) -> ParameterValue:
         return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=v)
     if isinstance(v, str):
         return ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=v)
+    if isinstance(v, list) and v and all(isinstance(x, float) for x in v):
+        return ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=v)
+    if isinstance(v, list) and v and all(isinstance(x, bool) for x in v):
+        return ParameterValue(type=ParameterType.PARAMETER_BOOL_ARRAY, bool_array_value=v)
+    if isinstance(v, list) and v and all(isinstance(x, int) for x in v):
+        return ParameterValue(type=ParameterType.PARAMETER_INTEGER_ARRAY, integer_array_value=v)
     if isinstance(v, list):
         return ParameterValue(type=ParameterType.PARAMETER_STRING_ARRAY, string_array_value=v)
     raise TypeError(v)
@@ -171,6 +249,8 @@ def from_value(v: ParameterValue):
             ParameterType.PARAMETER_DOUBLE: lambda: v.double_value,
             ParameterType.PARAMETER_STRING: lambda: v.string_value,
             ParameterType.PARAMETER_STRING_ARRAY: lambda: list(v.string_array_value),
+            ParameterType.PARAMETER_DOUBLE_ARRAY: lambda: list(v.double_array_value),
+            ParameterType.PARAMETER_INTEGER_ARRAY: lambda: list(v.integer_array_value),
             }.get(v.type, lambda: None)()
 
 

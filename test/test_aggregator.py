@@ -62,6 +62,9 @@ def _collect(extra_args=()):
             hw = {st.hardware_id for a in arrays for st in a.status}
             return {'gearbox_1/gear_pair', 'gearbox_2/gear_pair'} <= hw
         assert probe.spin_until(both, 60), 'no /diagnostics from both monitors'
+        # the STALE timeout (stale_after_s, 2 s) runs from a monitor's start: let it pass
+        # and one diagnostics period more, so that the statuses are those of no input
+        probe.spin_for(3.5)
         now = time.monotonic()
         latest = {}
         for a in arrays:

@@ -58,7 +58,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
 from rclpy.event_handler import PublisherEventCallbacks
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ShutdownException, SingleThreadedExecutor, TimeoutException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64, Float64MultiArray
@@ -66,8 +66,9 @@ from std_srvs.srv import Trigger
 
 from .messages import array_message, fields
 from .node_main import run_node
-from .parameters import coerce_types, descriptor, plain, result, validated
+from .parameters import coerce_types, descriptor, plain, result, unknown_overrides, validated
 from .process import keep_freed_memory, pin_blas_threads
+from ..physics.params import ALL_SPECS
 from ..signal_processing import stream as layout
 from ..signal_processing.alarms import Level, Transition
 from ..signal_processing.monitor import Frame, Monitor
@@ -75,7 +76,7 @@ from ..signal_processing.monitor_config import (check_param, indicator_unit, MON
                                                 MONITOR_TABLE, MonitorConfig)
 from ..signal_processing.realtime import arrival_delay_s
 
-__all__ = ['MonitorNode', 'main', 'spin_batched']
+__all__ = ['MonitorNode', 'main', 'serve', 'spin_batched']
 
 INPUT_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.BEST_EFFORT,
                        history=HistoryPolicy.KEEP_LAST)
@@ -84,7 +85,7 @@ RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
 ALARM_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                        history=HistoryPolicy.KEEP_LAST)
 WAKE_PERIOD_S = 0.1      # main(): wake-up period (up to twice that to meet an update)
-SERVE_PERIOD_S = 0.3     # main(): timers and services are served this often (+ <= 0.2 s)
+SERVE_PERIOD_S = 0.25    # main(): timers and services are served this often (+ <= 0.2 s)
 MAX_BATCH = 1000         # messages processed per wake-up at most
 ARRIVAL_SLACK_S = 0.003  # main(): wake this much after a message is due to arrive
 # No QoS-event handlers on the indicator publishers: each one is a waitable that rclpy's
@@ -106,6 +107,8 @@ class MonitorNode(Node):
         self._ready = False
         self._received_ns: int | None = None
         self._values = self._declare()
+        for warning in unknown_overrides(self, {*MONITOR_PARAMS, *ALL_SPECS}):
+            self.get_logger().warning(warning)
         config = MonitorConfig.from_params(self._values)
         self._monitor = Monitor(config, time.monotonic())
         self._prefix = self.get_fully_qualified_name() if config.use_fqn else self.get_name()
@@ -355,6 +358,26 @@ class MonitorNode(Node):
         self._emit(transitions)
 
 
+def serve(executor: SingleThreadedExecutor, most: int = 64) -> int:
+    """
+    Run every callback that is ready now (at most ``most``) and return how many ran.
+
+    One executor pass runs a single callback; the vibration subscription is nearly always
+    ready, so a pass alone would leave a service request (set_parameters) for the next one.
+    """
+    ran = 0
+    while ran < most:
+        try:
+            handler, _, _ = executor.wait_for_ready_callbacks(timeout_sec=0.0)
+        except (TimeoutException, ShutdownException):
+            break
+        handler()
+        if handler.exception() is not None:
+            raise handler.exception()
+        ran += 1
+    return ran
+
+
 def spin_batched(executor: SingleThreadedExecutor, node: MonitorNode,
                  period: float = WAKE_PERIOD_S, serve_s: float = SERVE_PERIOD_S) -> None:
     """
@@ -380,7 +403,7 @@ def spin_batched(executor: SingleThreadedExecutor, node: MonitorNode,
     while node.context.ok():
         now = time.monotonic()
         if now >= next_serve:
-            executor.spin_once(timeout_sec=0.0)
+            serve(executor)
             next_serve = max(next_serve + serve_s, now)
         node.drain()                 # the executor's pass may have served something else
         ahead = node.monitor.engine.stream_time_to_update()

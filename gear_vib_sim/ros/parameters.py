@@ -22,18 +22,20 @@ simulator and monitor nodes.
 """
 from __future__ import annotations
 
+import difflib
 import math
 from typing import Any, Callable, Iterable, Mapping
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
+from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ..physics.params import check_value, ParameterError, ParamSpec
 
 __all__ = ['descriptor', 'declare_specs', 'plain', 'changes_of', 'result', 'check_changes',
-           'coerce_types', 'validated']
+           'coerce_types', 'validated', 'unknown_overrides', 'ours']
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -72,11 +74,42 @@ def declare_specs(node: Node, specs: Iterable[ParamSpec],
     at start-up as well).
     """
     values: dict[str, Any] = {}
+    overrides = getattr(node, '_parameter_overrides', {})
     for spec in specs:
         default = (defaults or {}).get(spec.name, spec.default)
-        param = node.declare_parameter(spec.name, default, descriptor(spec))
+        try:
+            param = node.declare_parameter(spec.name, default, descriptor(spec))
+        except InvalidParameterValueException:
+            # rclpy's range check refused a start-up value: say why, in our words
+            given = overrides.get(spec.name)
+            check_value(spec.name, None if given is None else given.value, {spec.name: spec})
+            raise
         values[spec.name] = check_value(spec.name, param.value, {spec.name: spec})
     return values
+
+
+# parameters rclpy or ROS tools declare on every node
+_ROS_OWN = ('use_sim_time', 'qos_overrides.', 'start_type_description_service')
+
+
+def unknown_overrides(node: Node, known: Iterable[str]) -> list[str]:
+    """
+    Return one warning per start-up parameter given to ``node`` that no one declares.
+
+    A name none of the package's nodes knows is most likely misspelled: the warning lists
+    the closest declared names.  Names other nodes of the package declare (a shared
+    parameter file) and the ones rclpy keeps are not reported.
+    """
+    declared = set(node._parameters) if hasattr(node, '_parameters') else set()
+    known = set(known)
+    out = []
+    for name in sorted(getattr(node, '_parameter_overrides', {})):
+        if name in declared or name in known or name.startswith(_ROS_OWN):
+            continue
+        close = difflib.get_close_matches(name, sorted(declared), n=3, cutoff=0.6)
+        hint = f'; did you mean {", ".join(close)}?' if close else ''
+        out.append(f'ignored parameter {name!r}: {node.get_name()} has no such parameter{hint}')
+    return out
 
 
 def plain(value: Any) -> Any:
@@ -89,6 +122,16 @@ def plain(value: Any) -> Any:
 def changes_of(parameters: Iterable[Parameter]) -> dict[str, Any]:
     """{name: python value} of a set-parameters request."""
     return {p.name: plain(p.value) for p in parameters}
+
+
+def ours(parameters: Iterable[Parameter], known: Iterable[str]) -> list[Parameter]:
+    """
+    Return the parameters of a request that the node's contract holds.
+
+    Not rclpy's own, such as use_sim_time, which rclpy checks and applies itself.
+    """
+    known = set(known)
+    return [p for p in parameters if p.name in known]
 
 
 def check_changes(changes: Mapping[str, Any]) -> dict[str, Any]:

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import collections
 from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
+import ctypes
 import multiprocessing
 import os
 import signal
@@ -59,14 +60,16 @@ from std_msgs.msg import Float64MultiArray
 
 from .messages import array_message
 from .node_main import run_node
-from .parameters import (changes_of, check_changes, coerce_types, declare_specs, result,
-                         validated)
+from .parameters import (changes_of, check_changes, coerce_types, declare_specs, ours,
+                         result, unknown_overrides, validated)
 from ..physics.crack_growth import CrackGrowth
 from ..physics.equations import CHANNEL_UNITS, CHANNELS
 from ..physics.params import ALL_SPECS, ParameterError, SIMULATOR_SPECS, SPECS
 from ..physics.simulator import Simulator
-from ..physics.validation import check_channels, check_consistency
+from ..physics.stepping import warm_up
+from ..physics.validation import check_buildable, check_channels, check_consistency
 from ..signal_processing import stream as layout
+from ..signal_processing.monitor_config import MONITOR_SPECS
 from ..signal_processing.realtime import Lateness, Pacer
 
 __all__ = ['SimulatorNode', 'main', 'FAULT_STATE_FIELDS']
@@ -74,8 +77,9 @@ __all__ = ['SimulatorNode', 'main', 'FAULT_STATE_FIELDS']
 FAULT_STATE_FIELDS = ('time_s', 'crack_length_m', 'crack_depth_m', 'crack_depth_end_m',
                       'crack_angle_deg', 'cracked_tooth', 'crack_through_width',
                       'pinion_speed_rpm', 'load_torque_nm', 'face_width_m', 'pinion_teeth',
-                      'gear_teeth')
+                      'gear_teeth', 'speed_profile_active', 'build_pending')
 ALWAYS = ('time_s', layout.SHAFT)
+_PR_SET_PDEATHSIG = 1
 MAX_MESSAGES_PER_TICK = 25        # computed per producer wake-up (then a switch check)
 MAX_AHEAD_MESSAGES = 50           # computed ahead at most, whatever produce_ahead_s says
 ACK_LIMIT = MAX_AHEAD_MESSAGES - 5    # reliable: most messages a reader may not have acked
@@ -91,10 +95,20 @@ class SimulatorNode(Node):
         model = declare_specs(self, SPECS.values())
         run = declare_specs(self, SIMULATOR_SPECS.values())
         self._values = {**model, **run}
-        check_consistency(self._values)
+        given = {k for k, v in self._values.items() if v != ALL_SPECS[k].default}
+        check_consistency(self._values, given)
         self._channels = check_channels(run['channels'], CHANNELS)
-        self._sim = Simulator(model)
+        self._channels_out = list(self._channels)     # the channels of the model in effect
+        check_buildable(self._values, given or None, len(self._channels) + len(ALWAYS))
+        for warning in unknown_overrides(self, {*ALL_SPECS, *MONITOR_SPECS}):
+            self.get_logger().warning(warning)
+        self._sim = Simulator(model, channels=[*ALWAYS[1:], *self._channels],
+                              build_memory_mb=run['build_memory_mb'],
+                              build_time_s=run['build_time_s'])
+        warm_up()        # the stepping kernels loaded now: a later switch does not stall
         self._model_values = dict(model)
+        self._speed_rpm = self._sim.nominal_rpm      # at the published end of the stream
+        self._ending_profile = False
         self._growth = CrackGrowth(run['crack_growth_rate_mps'],
                                    run['crack_depth_growth_rate_mps'])
         self._next_growth = run['crack_growth_step_s']
@@ -111,10 +125,8 @@ class SimulatorNode(Node):
         # does not hold the interpreter lock that publishing needs (spawned: no fork of a
         # process with DDS threads; it ignores SIGINT, the node shuts it down).
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='prepare')
-        self._workers = ProcessPoolExecutor(
-            max_workers=1, mp_context=multiprocessing.get_context('spawn'),
-            initializer=_worker_init)
-        self._workers.submit(_worker_ready)  # start it now, not at the first change
+        self._stopping = False
+        self._workers = self._new_workers()
         self._lock = threading.Lock()
         self._pending: dict[str, Any] = {}
         self._future: Future | None = None
@@ -204,8 +216,9 @@ class SimulatorNode(Node):
         while q and q[0][0] <= due:
             if self._reliable and not self._may_publish():
                 break
-            n_end, msg, fault = q.popleft()
+            n_end, msg, fault, rpm = q.popleft()
             self._pub.publish(msg)
+            self._speed_rpm = rpm
             self.messages_published += 1
             self._unacked += 1
             self._published = n_end
@@ -216,6 +229,7 @@ class SimulatorNode(Node):
                 self._fault_values = fault
                 self._publish_fault_state(n_end - msg.layout.dim[0].size)
             self._grow_crack()
+        self._end_profile()
 
     def _may_publish(self) -> bool:
         """
@@ -283,14 +297,15 @@ class SimulatorNode(Node):
                      self._published + MAX_AHEAD_MESSAGES * spm)
         made = 0
         while self._produced + spm <= target and made < MAX_MESSAGES_PER_TICK:
+            rpm = self._sim.nominal_rpm
             block = self._sim.step(spm)
-            names = list(ALWAYS) + self._channels
+            names = list(ALWAYS) + self._channels_out
             stamp = self._stamp(self._produced)
             labels, rows = layout.encode(block, CHANNEL_UNITS, names, stamp)
             fault, self._fault_next = self._fault_next, None
             self._produced += spm
             self._ready_q.append((self._produced, array_message(labels, rows, stamp.label()),
-                                  fault))
+                                  fault, rpm))
             made += 1
             self._switch_if_prepared()
         return made >= MAX_MESSAGES_PER_TICK
@@ -302,21 +317,25 @@ class SimulatorNode(Node):
             return result()
 
         def check() -> None:
-            changes = check_changes(changes_of(parameters))
-            check_consistency({**self._values, **changes}, set(changes))
+            changes = check_changes(changes_of(ours(parameters, ALL_SPECS)))
+            values = {**self._values, **changes}
+            check_consistency(values, set(changes))
             if 'channels' in changes:
                 check_channels(changes['channels'], CHANNELS)
+            check_buildable(values, set(changes), len(values['channels']) + len(ALWAYS))
         return validated(check)
 
     def _post_set(self, parameters) -> None:
         if not self._ready:
             return
-        changes = check_changes(changes_of(parameters))
+        changes = check_changes(changes_of(ours(parameters, ALL_SPECS)))
+        if not changes:
+            return
         self._values.update(changes)
         run = {k: v for k, v in changes.items() if k in SIMULATOR_SPECS}
         model = {k: v for k, v in changes.items() if k in SPECS}
-        if 'channels' in run:
-            self._channels = list(run['channels'])
+        if 'channels' in run:        # a model of these channels, built like any change
+            model['__channels__'] = list(run['channels'])
         if 'real_time_factor' in run:
             with self._lock:
                 self._pacer.retime(run['real_time_factor'], time.monotonic(),
@@ -330,9 +349,12 @@ class SimulatorNode(Node):
                                        self._values['crack_depth_growth_rate_mps'])
             # grow from now on (no catch-up of the time the growth was off)
             self._next_growth = self._published_s() + self._values['crack_growth_step_s']
+        if {'build_memory_mb', 'build_time_s'} & set(run):
+            self._sim.set_budget(self._values['build_memory_mb'], self._values['build_time_s'])
         if model:  # prepared from the next tick on: changes set one by one coalesce
             with self._lock:
                 self._pending.update(model)
+            self._publish_fault_state()        # reports the change as being built
 
     def _submit(self) -> None:
         with self._lock:
@@ -340,8 +362,12 @@ class SimulatorNode(Node):
                 return
             if self._pending:
                 self._in_flight, self._pending = self._pending, {}
-                self._future = self._pool.submit(self._sim.prepare, dict(self._in_flight),
-                                                 self._remote)
+                changes = dict(self._in_flight)
+                channels = changes.pop('__channels__', None)
+                if channels is not None:
+                    channels = [*ALWAYS[1:], *channels]
+                self._future = self._pool.submit(self._sim.prepare, changes, self._remote,
+                                                 channels)
             elif self._sim.needs_realign and self._sim.model is not self._realign_of:
                 # after a speed change: rebuild the grid on the samples (same physics;
                 # exact sample tables and cheap transients again), once per model
@@ -349,15 +375,40 @@ class SimulatorNode(Node):
                 self._in_flight = {}
                 self._future = self._pool.submit(self._sim.prepare_realign, self._remote)
 
+    def _new_workers(self) -> ProcessPoolExecutor:
+        """
+        Return a build worker process, started now.
+
+        Spawned (no fork of a process with DDS threads); it ignores SIGINT and dies with
+        this process.
+        """
+        workers = ProcessPoolExecutor(max_workers=1,
+                                      mp_context=multiprocessing.get_context('spawn'),
+                                      initializer=_worker_init, initargs=(os.getpid(),))
+        workers.submit(_worker_ready)
+        return workers
+
     def _remote(self, fn, *args):
-        """Run fn(*args) in the worker process (falls back to here if it died)."""
-        try:
-            return self._workers.submit(fn, *args).result()
-        except Exception as err:  # noqa: BLE001 - BrokenProcessPool and the like
-            if isinstance(err, ParameterError):
+        """
+        Run fn(*args) in the worker process.
+
+        A worker that died is replaced by a new one and the build is tried once more; the
+        build never runs in this process (it would stall publishing).  While the node
+        stops, nothing is tried again.
+        """
+        for attempt in (1, 2):
+            try:
+                return self._workers.submit(fn, *args).result()
+            except ParameterError:
                 raise
-            self.get_logger().warning(f'build worker failed ({err!r}); building in-process')
-            return fn(*args)
+            except Exception as err:  # noqa: BLE001 - BrokenProcessPool and the like
+                if self._stopping or attempt == 2:
+                    raise
+                codes = [p.exitcode for p in getattr(self._workers, '_processes', {}).values()]
+                self.get_logger().warning(f'the build worker failed ({err!r}, exit code '
+                                          f'{codes}); starting a new one')
+                old, self._workers = self._workers, self._new_workers()
+                old.shutdown(wait=False, cancel_futures=True)
 
     def _switch_if_prepared(self) -> None:
         future = self._future
@@ -375,13 +426,40 @@ class SimulatorNode(Node):
                 self._submit()
                 return
             self._sim.apply(prepared)
-            self._model_values.update(changes)
+            if '__channels__' in changes:
+                self._channels_out = list(changes['__channels__'])
+            self._model_values.update({k: v for k, v in changes.items() if k in SPECS})
             self._fault_next = dict(self._model_values)  # sent with the next message
             self.get_logger().info('applied ' + ', '.join(f'{k}={v!r}' for k, v in
                                                           sorted(changes.items())))
         except ParameterError as err:  # validated already; should not happen
             self.get_logger().error(f'could not apply {changes}: {err}')
+        except Exception as err:  # noqa: BLE001 - the build failed twice: keep publishing
+            if not self._stopping:
+                self.get_logger().error(f'could not build {changes}: {err!r}')
         self._submit()
+
+    def _end_profile(self) -> None:
+        """
+        Set the speed where a finished speed profile ended.
+
+        The node sets its own speed to where the profile ended (and the profile to []),
+        atomically, so parameters and fault_state tell the speed; the model is then built
+        for that constant speed (a tabulated revolution if it fits).
+        """
+        if self._ending_profile or not self._sim.profile_done:
+            return
+        with self._lock:
+            if 'speed_profile' in self._pending or 'speed_profile' in self._in_flight:
+                return
+        self._ending_profile = True
+        rpm = float(self._sim.profile_end_rpm)
+        res = self.set_parameters_atomically([
+            Parameter('speed_profile', Parameter.Type.DOUBLE_ARRAY, []),
+            Parameter('pinion_speed_rpm', value=rpm)])
+        if not res.successful:
+            self.get_logger().warning(f'speed profile ended at {rpm:g} rpm: {res.reason}')
+        self._ending_profile = False
 
     def _published_s(self) -> float:
         """Return the simulated time of the next sample to publish, s."""
@@ -411,16 +489,22 @@ class SimulatorNode(Node):
         """
         v = self._fault_values
         n = self._published if at_sample is None else at_sample
+        with self._lock:
+            pending = bool(self._pending) or bool(self._in_flight)
         row = {
             'time_s': self._stamp(n).time_ns() * 1e-9,
             'crack_through_width': float(v['crack_length_m'] >= v['face_width_m']),
             **{k: float(v[k]) for k in FAULT_STATE_FIELDS if k in v},
+            'pinion_speed_rpm': float(self._speed_rpm),
+            'speed_profile_active': float(bool(v.get('speed_profile'))),
+            'build_pending': float(pending),
         }
         rows = np.array([[row[f] for f in FAULT_STATE_FIELDS]])
         self._fault_pub.publish(array_message(list(FAULT_STATE_FIELDS), rows,
                                               self._stamp(n).label()))
 
     def destroy_node(self) -> None:
+        self._stopping = True
         if hasattr(self, '_stop'):
             self._stop.set()
             self._producer.join(timeout=5.0)
@@ -435,12 +519,23 @@ class SimulatorNode(Node):
         super().destroy_node()
 
 
-def _worker_init() -> None:
+def _worker_init(parent: int) -> None:
+    """Set up the build worker: background priority, and gone when the node is."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:  # builds are background work: publishing gets the CPU first
         os.nice(10)
     except OSError:
         pass
+    try:  # Linux: killed with the node, even by kill -9
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):
+        pass
+
+    def watch() -> None:  # elsewhere (and as a second line): leave when the parent is gone
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(0)
+    threading.Thread(target=watch, name='parent-watch', daemon=True).start()
 
 
 def _worker_ready() -> bool:
