@@ -329,3 +329,18 @@ def test_a_channel_change_on_the_stepping_path_keeps_streaming():
         assert all(np.all(np.isfinite(out[c])) for c in channels)
     s.apply(s.prepare({'pinion_mass_kg': 0.1}))        # more steps per sample
     assert np.all(np.isfinite(s.step(3000)['gear_x_accel']))
+
+
+def test_a_slow_system_with_the_filter_on_still_decimates():
+    """
+    Build a soft, heavy gear pair whose step would be one sample long.
+
+    Its highest natural frequency needs fewer than two steps per sample; the anti-alias
+    FIR decimates, so the model takes two (a FIR at the output Nyquist cannot be designed).
+    """
+    soft = {'face_width_m': 0.0001, 'pinion_bearing_stiffness_n_per_m': 1000.0,
+            'gear_bearing_stiffness_n_per_m': 1000.0, 'pinion_inertia_kgm2': 149.0,
+            'pinion_mass_kg': 100.0, 'gear_mass_kg': 100.0}
+    s = Simulator(soft, build_memory_mb=16)
+    assert s.stepping and s.model.substeps >= 2
+    assert np.all(np.isfinite(s.step(3000)['pinion_y_accel']))

@@ -27,7 +27,8 @@ Scheme
 ------
 * Steps of h = 1 / (sample_rate x substeps) in time, ``substeps`` per sample chosen so that
   h is at most 1/12 of the period of the highest natural frequency (as the periodic
-  model's grid); sample instants are step nodes.
+  model's grid), and at least 2 when the anti-alias filter is on; sample instants are step
+  nodes.
 * Over a step the system matrix is frozen at the step's mid-angle: the propagator is
   ``expm(h A14(phi_mid))``, where ``A14`` is the system matrix of ``z = [q, q', 1]``
   with a 14th column for the nominal angular acceleration alpha (the deviations from a
@@ -40,18 +41,21 @@ Scheme
   split there and its two parts are computed exactly.
 * The steps of a block are chained by a block scan (products within sub-blocks by batched
   matrix products, then across sub-blocks), so numpy does the work in a few large calls.
-* Contact loss (mesh force ``N < 0`` at a step node) switches the steps from there on to
-  the free-flight propagator until the force at a node is positive again (the switch is
-  located to a step, 6.5 us at the defaults).
+* Contact loss and recontact (the mesh force ``N`` changes sign): the instant is located
+  inside the step by regula falsi on ``N`` of a Taylor propagation of the step's frozen
+  system (three rounds), the step is split there and continues with the free-flight (or
+  the meshing) propagator, so the error stays second order in h.
 * The feed-forward drive torque is the quasi-static one (mean of the torque that balances
   the load through the mesh, friction included, over a revolution); the speed controller
   of :class:`.equations.GearDynamics` corrects the rest.
-* Anti-alias filter (``anti_alias_cutoff_hz`` > 0): the sensor channels are computed at
-  every step node (``substeps`` x the sample rate) and decimated by a linear-phase Kaiser
-  FIR with its cut-off at the filter's, 80 dB stop band from ``sample_rate - cutoff``; its
-  delay is compensated (the model runs that many samples ahead).  Content above half the
-  step rate folds before the filter; this is not the periodic model's exact continuous-time
-  filter.
+* Anti-alias filter (``anti_alias_cutoff_hz`` > 0): the sensor channels' means over each
+  step (exact for accelerations and velocities, Euler-Maclaurin for displacements) are
+  decimated by a linear-phase Kaiser FIR, flat to the cut-off, 80 dB down from
+  ``sample_rate - cutoff``, convolved with a 7-tap equaliser of the step mean's sinc
+  droop; its delay is compensated (the model runs that many samples ahead).  The step
+  mean attenuates what folds from near multiples of the step rate; in the FIR's
+  transition band (cut-off to ``sample_rate - cutoff``) lines pass partly, where the
+  periodic model's exact filter removes them.
 
 Pure module: no ROS import.
 """
@@ -130,8 +134,10 @@ class SteppingModel:
         self.channels = state_channels(channels)
         self.sample_rate = float(sample_rate)
         w_max = dyn.natural_frequency_max()
-        self.substeps = max(1, int(math.ceil(steps_per_period * w_max
-                                             / (TWO_PI * self.sample_rate))))
+        # the anti-alias FIR decimates: at least two steps per sample when it is on
+        least = 2 if anti_alias_cutoff_hz > 0.0 else 1
+        self.substeps = max(least, int(math.ceil(steps_per_period * w_max
+                                                 / (TWO_PI * self.sample_rate))))
         self.h = 1.0 / (self.sample_rate * self.substeps)
         self.drive_torque = quasi_static_drive_torque(dyn)
         self.dyn.drive_torque_ff = self.drive_torque
