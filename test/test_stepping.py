@@ -24,6 +24,7 @@ import tracemalloc
 
 from gear_vib_sim.physics import GearDynamics, ParameterError, Simulator
 from gear_vib_sim.physics.cost import plan
+from gear_vib_sim.physics.params import resolve
 from gear_vib_sim.physics.equations import NX, NZ
 from gear_vib_sim.physics.reference import solve_reference
 from gear_vib_sim.physics.speed_profile import parse_profile, SpeedProfile
@@ -284,6 +285,32 @@ def test_the_table_estimate_is_not_below_a_real_build(rpm, channels):
         tracemalloc.stop()
     assert peak / 1e6 <= how.memory_mb, (peak / 1e6, how.memory_mb)
     assert peak / 1e6 >= 0.5 * how.memory_mb        # and not absurdly pessimistic
+
+
+@pytest.mark.parametrize('teeth, rpm', [(20, 2000.0), (60, 600.0), (120, 1500.0)])
+def test_the_table_estimate_bounds_the_filter_line_spectrum(teeth, rpm):
+    """
+    Bound the anti-alias filter's direct line-spectrum sum, counted in a real build.
+
+    It grows with the teeth and as 1 / speed squared (orders, Gauss points); unbounded it
+    made a 4 s build budget a 9 s build (200 teeth at 108 rpm).
+    """
+    from gear_vib_sim.physics.cost import _line_spectrum_terms
+    values = {'pinion_speed_rpm': rpm, 'pinion_teeth': teeth, 'gear_teeth': teeth + 3}
+    s = Simulator(values, build_memory_mb=1e6, build_time_s=1e6)
+    assert not s.stepping
+    how = s.model.plan
+    bound = _line_spectrum_terms(s.params, rpm, how.intervals, teeth)
+    assert s.model.line_terms <= bound <= 6 * s.model.line_terms, (s.model.line_terms, bound)
+
+
+def test_a_build_the_filter_would_make_slow_is_stepped():
+    """200 teeth at 108 rpm with the filter: a table over budget, so the stepping path."""
+    values = {'pinion_speed_rpm': 108.0, 'pinion_teeth': 200, 'gear_teeth': 203}
+    how = plan(resolve(values), 3, FS, 512.0, 4.0)
+    assert how.path == 'stepping' and how.build_s > 4.0, how.reason
+    assert plan(resolve({**values, 'anti_alias_cutoff_hz': 0.0}), 3, FS, 512.0,
+                4.0).build_s < how.build_s
 
 
 @pytest.mark.parametrize('name, value', [

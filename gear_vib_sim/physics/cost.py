@@ -35,7 +35,11 @@ time), naming the parameter and, where it can, the nearest value that would buil
 The table's coefficients were measured with ``tracemalloc`` and ``time.process_time`` on
 builds between 250 and 2137 rpm, 1 to 18 channels, 25.6 to 102.4 kHz (12.3-21.9 KB and
 0.15-0.18 ms per interval); they are rounded up, and a test checks that real builds stay
-within the estimate.
+within the estimate.  With the anti-alias filter on, the build also sums the line
+spectrum of the intervals a tooth event splits, one complex exponential per Gauss point
+and shaft order up to the cut-off (56 ns each measured; bounded as 9 split intervals per
+pinion tooth at 80 ns): negligible at the defaults, it dominates at low speed with many
+teeth (200 teeth at 108 rpm: 9 s of a 9.5 s build).
 
 Pure module: no ROS import.
 """
@@ -49,6 +53,7 @@ import numpy as np
 
 from .equations import GearDynamics, TWO_PI
 from .params import ParameterError
+from .propagation import _gauss_points
 
 __all__ = ['BuildPlan', 'plan', 'highest_frequency_hz', 'MAX_SUBSTEPS']
 
@@ -57,6 +62,12 @@ BYTES_PER_INTERVAL = 14e3          # table build peak, per grid interval ...
 BYTES_PER_INTERVAL_CHANNEL = 700.0  # ... and per channel and interval
 SECONDS_PER_INTERVAL = 2.5e-4      # table build time per interval (one core)
 BASE_SECONDS = 0.3                 # mesh stiffness model and set-up
+# the anti-alias filter's line spectrum: intervals split by a tooth entry, exit or pitch
+# point (bound per pinion tooth), summed directly, one complex exponential per Gauss point
+# and shaft order up to the cut-off
+SPLIT_INTERVALS_PER_TOOTH = 9
+SECONDS_PER_LINE_TERM = 8e-8
+LINE_CHUNK_TERMS = 4e6             # the direct sum's chunk (16 B terms, twice held)
 
 
 @dataclass(frozen=True)
@@ -100,6 +111,24 @@ def _table_intervals(f_max: float, rpm: float, sample_rate: float, teeth: int,
     return base + 3 * teeth
 
 
+def _line_spectrum_terms(values: Mapping[str, Any], rpm: float, intervals: int,
+                         teeth: int) -> float:
+    """
+    Bound the terms of the anti-alias filter's direct line-spectrum sum of a table build.
+
+    As :meth:`.propagation.PeriodicModel._line_spectrum`: split intervals x Gauss points
+    x (orders up to the cut-off + 1); the orders grow as 1 / speed, the Gauss points with
+    the order times the interval.
+    """
+    cutoff = float(values.get('anti_alias_cutoff_hz', 0.0))
+    if cutoff <= 0.0:
+        return 0.0
+    m_max = math.floor(cutoff / (rpm / 60.0))
+    dphi = TWO_PI / max(intervals - 3 * teeth, 8)
+    return (SPLIT_INTERVALS_PER_TOOTH * teeth * _gauss_points(m_max * dphi)
+            * (m_max + 1.0))
+
+
 def plan(values: Mapping[str, Any], n_channels: int, sample_rate: float,
          memory_mb: float, build_s: float, stepping: bool = False,
          dyn: GearDynamics | None = None, steps_per_period: float = 12.0,
@@ -118,8 +147,10 @@ def plan(values: Mapping[str, Any], n_channels: int, sample_rate: float,
     rpm = float(values['pinion_speed_rpm'])
     intervals = _table_intervals(f_max, rpm, sample_rate, dyn.pair.pinion.teeth,
                                  steps_per_period)
-    mem = intervals * (BYTES_PER_INTERVAL + BYTES_PER_INTERVAL_CHANNEL * n_channels) / 1e6
-    secs = BASE_SECONDS + intervals * SECONDS_PER_INTERVAL
+    line_terms = _line_spectrum_terms(values, rpm, intervals, dyn.pair.pinion.teeth)
+    mem = (intervals * (BYTES_PER_INTERVAL + BYTES_PER_INTERVAL_CHANNEL * n_channels)
+           + 32.0 * min(line_terms, LINE_CHUNK_TERMS)) / 1e6
+    secs = BASE_SECONDS + intervals * SECONDS_PER_INTERVAL + line_terms * SECONDS_PER_LINE_TERM
     substeps = max(1, int(math.ceil(steps_per_period * f_max / sample_rate)))
     fits_table = not stepping and mem <= memory_mb and secs <= build_s
     if fits_table:

@@ -427,6 +427,7 @@ class PeriodicModel:
             ph = np.exp(-1j * np.outer(phi0 + u * delta, orders)) * (wg * delta)[:, None]
             c += np.einsum('cgm,gm->cm', big, ph)
         irr = np.flatnonzero(~regular)
+        self.line_terms = len(irr) * ng * (m_max + 1)     # of the direct sum (cost.py)
         if len(irr):                # intervals split by a discontinuity: direct sum
             pts = (nodes[irr, None] + u * dphi[irr, None]).ravel()
             yw = (y[:, irr] * (wg * dphi[irr, None])).reshape(n_ch, -1)
