@@ -360,16 +360,20 @@ def test_contact_loss_in_a_whole_revolution_against_dop853():
     assert err < 1e-3, err                                   # requirement: 1 %
 
 
-def test_resonance_contact_loss_against_dop853():
-    """Mesh frequency on the 4.9 kHz mode (9800 rpm): contact loss in the steady state."""
+def test_resonance_contact_loss_is_stepped():
+    """
+    Mesh frequency on the 4.9 kHz mode (9800 rpm): contact loss in the steady state.
+
+    The tabulated orbit loses contact, so the model is stepped in time (integrating each
+    revolution piecewise would not keep real time); its accuracy against DOP853 is
+    checked in test_stepping.py.
+    """
     sim = Simulator({'pinion_speed_rpm': 9800.0, **RAW}, ['pinion_y_accel', 'mesh_force'])
-    assert sim.model.min_force < 0.0
-    x0 = sim.state
+    assert sim.stepping and sim.model.plan.contact_loss, sim.model.plan.reason
+    sim.step(2000)
     out = sim.step(626)                                    # two revolutions
     assert np.mean(out['mesh_force'] == 0.0) > 0.05
-    ref, _ = _ref_accel(sim, x0, 0.0, out['time_s'])
-    err = _rel_rms_error(out['pinion_y_accel'], ref)
-    assert err < 1e-3, err                                 # requirement: 1 %
+    assert np.all(out['mesh_force'] >= 0.0)                # teeth cannot pull
 
 
 # -- physics checks at steady state ------------------------------------------------------

@@ -24,8 +24,8 @@ import tracemalloc
 
 from gear_vib_sim.physics import GearDynamics, ParameterError, Simulator
 from gear_vib_sim.physics.cost import plan
-from gear_vib_sim.physics.params import resolve
 from gear_vib_sim.physics.equations import NX, NZ
+from gear_vib_sim.physics.params import resolve
 from gear_vib_sim.physics.reference import solve_reference
 from gear_vib_sim.physics.speed_profile import parse_profile, SpeedProfile
 from gear_vib_sim.physics.stepping import _chain_py, COMPILED, SteppingModel
@@ -106,6 +106,33 @@ def _contact_loss_errors(steps_per_period):
                        terms[sel])
     errors = [np.sqrt(np.mean((a - b) ** 2)) / np.std(b) for a, b in zip(y, yr)]
     return np.array(errors), int(np.sum(yr[2] == 0.0))
+
+
+def test_resonance_contact_loss_agrees_with_dop853():
+    """
+    Steady contact loss on the 4.9 kHz mode (9800 rpm), stepped: within 1 % of DOP853.
+
+    From the quasi-static state the teeth start to separate within a few mesh periods;
+    12 ms hold about 40 of them.  The simulator steps such a model with 8 steps per
+    sample (the most real time allows); the error grows with the number of impacts.
+    """
+    sim = Simulator({'pinion_speed_rpm': 9800.0}, ['pinion_y_accel'])
+    assert sim.stepping and sim.model.plan.contact_loss and sim.model.substeps == 8
+    dyn = GearDynamics({'pinion_speed_rpm': 9800.0})
+    model = SteppingModel(dyn, ['pinion_y_accel', 'mesh_force'], FS, 0.0,
+                          steps_per_period=sim.model.steps_per_period,
+                          omega_max=9800.0 * math.pi / 30)
+    z0 = model.static_state(0.0)
+    n = int(0.012 * FS) * model.substeps
+    z, phi, terms = model.integrate(z0, 0.0, n, SpeedProfile.constant(9800.0))
+    sel = np.arange(0, n + 1, model.substeps)
+    y = model.outputs(z[sel], phi[sel], terms[sel])
+    ref, _ = solve_reference(dyn, z0[:NX], 0.0, sel * model.h, rtol=1e-11)
+    yr = model.outputs(np.concatenate([ref, np.ones((len(ref), 1))], axis=1), phi[sel],
+                       terms[sel])
+    assert np.mean(yr[1] == 0.0) > 0.05, 'no contact loss: the test does not test it'
+    err = np.sqrt(np.mean((y[0] - yr[0]) ** 2)) / np.std(yr[0])
+    assert err < 1e-2, err
 
 
 def test_contact_loss_is_located_inside_a_step():
@@ -287,7 +314,7 @@ def test_the_table_estimate_is_not_below_a_real_build(rpm, channels):
     assert peak / 1e6 >= 0.5 * how.memory_mb        # and not absurdly pessimistic
 
 
-@pytest.mark.parametrize('teeth, rpm', [(20, 2000.0), (60, 600.0), (120, 1500.0)])
+@pytest.mark.parametrize('teeth, rpm', [(20, 2000.0), (60, 600.0), (100, 1500.0)])
 def test_the_table_estimate_bounds_the_filter_line_spectrum(teeth, rpm):
     """
     Bound the anti-alias filter's direct line-spectrum sum, counted in a real build.

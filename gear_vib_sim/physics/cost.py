@@ -80,10 +80,15 @@ class BuildPlan:
     memory_mb: float               # table build peak
     build_s: float                 # table build time
     substeps: int                  # stepping steps per sample
+    contact_loss: bool = False     # the tabulated orbit lost contact: stepped instead
 
     @property
     def reason(self) -> str:
         """Return one sentence on why this path."""
+        if self.contact_loss:
+            return (f'stepped in time ({self.substeps} steps per sample; the tabulated '
+                    f'steady state loses tooth contact, which only stepping keeps in real '
+                    f'time)')
         if self.path == 'table':
             return (f'a revolution tabulated ({self.intervals} intervals, about '
                     f'{self.memory_mb:.0f} MB, {self.build_s:.1f} s)')

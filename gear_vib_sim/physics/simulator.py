@@ -31,13 +31,13 @@ Pure module: no ROS import.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .cost import plan
+from .cost import MAX_SUBSTEPS, plan
 from .equations import CHANNELS, GearDynamics, NQ, NX, SEARCH, state_channels, TWO_PI
 from .params import check_value, ParameterError, resolve, SPECS
 from .propagation import PeriodicModel
@@ -70,10 +70,20 @@ def build_model(values: Mapping[str, Any], state_channels: Sequence[str], sample
                stepping=bool(profile), dyn=dyn, steps_per_period=steps_per_period,
                changed=None if changed is None else set(changed))
     cutoff = float(dyn.values.get('anti_alias_cutoff_hz', 0.0))
+    model = None
     if how.path == 'table':
         model = PeriodicModel(dyn, state_channels, sample_rate, phase_offset,
                               steps_per_period, cutoff)
-    else:
+        if model.min_force < 0.0 and how.substeps <= MAX_SUBSTEPS:
+            # the teeth separate in the steady state: each revolution would be integrated
+            # piecewise in Python (7 CPU s per simulated s at 9800 rpm); stepped instead,
+            # with as many steps per sample as real time allows (the impacts make the
+            # error grow with h^2: 0.4 CPU s per simulated s, docs/numerics.md)
+            steps_per_period = max(steps_per_period,
+                                   0.999 * MAX_SUBSTEPS * sample_rate / how.f_max_hz)
+            how = replace(how, path='stepping', contact_loss=True, substeps=MAX_SUBSTEPS)
+            model = None
+    if model is None:
         rpm_max = max([float(values['pinion_speed_rpm'])] + [float(r) for r in profile[1::2]])
         model = SteppingModel(dyn, state_channels, sample_rate, cutoff, steps_per_period,
                               omega_max=rpm_max * RPM_TO_RAD_S)

@@ -131,6 +131,7 @@ class SteppingModel:
                  anti_alias_cutoff_hz: float = 0.0, steps_per_period: float = 12.0,
                  nodes_per_mesh: int = 512, omega_max: float | None = None):
         self.dyn = dyn
+        self.steps_per_period = float(steps_per_period)
         self.channels = state_channels(channels)
         self.sample_rate = float(sample_rate)
         w_max = dyn.natural_frequency_max()
