@@ -128,3 +128,11 @@ def test_string_and_list_parameters_of_the_nodes_parse_and_load(tmp_path):
             parse_override(text, MONITOR_TABLE)
     with pytest.raises(ParameterError):
         parse_override('channels:=[1]')
+
+
+def test_a_parameter_error_crosses_processes_with_its_name_and_reason():
+    """The build worker raises it; unpickling must not break the process pool."""
+    import pickle
+    err = pickle.loads(pickle.dumps(ParameterError('gear_inertia_kgm2', 'no steady state')))
+    assert (err.name, err.reason) == ('gear_inertia_kgm2', 'no steady state')
+    assert str(err) == 'gear_inertia_kgm2: no steady state'

@@ -54,6 +54,10 @@ class ParameterError(ValueError):
         self.name = name
         self.reason = reason
 
+    def __reduce__(self):
+        """Pickle by name and reason (a build worker raises it across processes)."""
+        return (type(self), (self.name, self.reason))
+
 
 @dataclass(frozen=True)
 class ParamSpec:

@@ -54,7 +54,11 @@ from .equations import (channel_rows, GearDynamics, NQ, NX, NZ, SEARCH, SIDE, SN
                         state_channels, TP, TWO_PI)
 from .params import ParameterError
 
-__all__ = ['PeriodicModel', 'magnus', 'expm_scaled']
+__all__ = ['PeriodicModel', 'magnus', 'expm_scaled', 'UnstableModel']
+
+
+class UnstableModel(ArithmeticError):
+    """The tabulated revolution has no stable periodic steady state (Floquet, Eq. 21)."""
 
 
 def expm_scaled(dyn: GearDynamics, omegas: np.ndarray) -> np.ndarray:
@@ -187,6 +191,13 @@ class PeriodicModel:
         for i in range(k):
             psi[i + 1] = phi14[i] @ psi[i]
         mono = psi[-1, :NX, :NX]
+        if not np.all(np.isfinite(psi[-1])):
+            raise UnstableModel('the propagators of a revolution overflow: the model has no '
+                                'steady state (unstable)')
+        multiplier = float(np.max(np.abs(np.linalg.eigvals(mono))))
+        if multiplier >= 1.0:
+            raise UnstableModel(f'the largest Floquet multiplier of a revolution is '
+                                f'{multiplier:.6g} >= 1: the model has no stable steady state')
         lhs = np.eye(NX) - mono
         za = psi[:, :NX, :NX] @ np.linalg.solve(lhs, psi[-1, :NX, NX]) + psi[:, :NX, NX]
         zb = psi[:, :NX, :NX] @ np.linalg.solve(lhs, psi[-1, :NX, NZ]) + psi[:, :NX, NZ]
@@ -203,7 +214,7 @@ class PeriodicModel:
         self.phi[:, :NZ, NX] += t0 * phi14[:, :NZ, NZ]
         self.phi_h = np.ascontiguousarray(self.phi[:, :NX, :NX])
         self.monodromy = mono.copy()
-        self.floquet_max = float(np.max(np.abs(np.linalg.eigvals(mono))))
+        self.floquet_max = multiplier
         z = np.empty((k + 1, NZ))
         z[:, :NX] = za + t0 * zb
         z[:, NX] = 1.0

@@ -40,7 +40,7 @@ import numpy as np
 from .cost import MAX_SUBSTEPS, plan
 from .equations import CHANNELS, GearDynamics, NQ, NX, SEARCH, state_channels, TWO_PI
 from .params import check_value, ParameterError, resolve, SPECS
-from .propagation import PeriodicModel
+from .propagation import PeriodicModel, UnstableModel
 from .speed_profile import parse_profile, RPM_TO_RAD_S, SpeedProfile
 from .stepping import SteppingModel, SteppingStream
 from .trajectories import linear_track, nonlinear_track, Track
@@ -72,8 +72,12 @@ def build_model(values: Mapping[str, Any], state_channels: Sequence[str], sample
     cutoff = float(dyn.values.get('anti_alias_cutoff_hz', 0.0))
     model = None
     if how.path == 'table':
-        model = PeriodicModel(dyn, state_channels, sample_rate, phase_offset,
-                              steps_per_period, cutoff)
+        try:
+            model = PeriodicModel(dyn, state_channels, sample_rate, phase_offset,
+                                  steps_per_period, cutoff)
+        except UnstableModel as err:
+            names = sorted(changed or []) or ['friction_coeff']
+            raise ParameterError(names[0], f'{err} (with {", ".join(names)} as given)')
         if model.min_force < 0.0 and how.substeps <= MAX_SUBSTEPS:
             # the teeth separate in the steady state: each revolution would be integrated
             # piecewise in Python (7 CPU s per simulated s at 9800 rpm); stepped instead,

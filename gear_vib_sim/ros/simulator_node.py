@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import collections
 from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 import ctypes
 import multiprocessing
 import os
@@ -129,6 +130,7 @@ class SimulatorNode(Node):
         self._workers = self._new_workers()
         self._lock = threading.Lock()
         self._pending: dict[str, Any] = {}
+        self._end_refused: list[float] | None = None
         self._future: Future | None = None
         self._in_flight: dict[str, Any] = {}
         self._realign_of = None
@@ -351,6 +353,8 @@ class SimulatorNode(Node):
             self._next_growth = self._published_s() + self._values['crack_growth_step_s']
         if {'build_memory_mb', 'build_time_s'} & set(run):
             self._sim.set_budget(self._values['build_memory_mb'], self._values['build_time_s'])
+        if getattr(self, '_rolling_back', False):
+            return                   # the values in use: nothing to build
         if model:  # prepared from the next tick on: changes set one by one coalesce
             with self._lock:
                 self._pending.update(model)
@@ -399,9 +403,7 @@ class SimulatorNode(Node):
         for attempt in (1, 2):
             try:
                 return self._workers.submit(fn, *args).result()
-            except ParameterError:
-                raise
-            except Exception as err:  # noqa: BLE001 - BrokenProcessPool and the like
+            except BrokenProcessPool as err:    # the worker died (killed, out of memory)
                 if self._stopping or attempt == 2:
                     raise
                 codes = [p.exitcode for p in getattr(self._workers, '_processes', {}).values()]
@@ -432,12 +434,53 @@ class SimulatorNode(Node):
             self._fault_next = dict(self._model_values)  # sent with the next message
             self.get_logger().info('applied ' + ', '.join(f'{k}={v!r}' for k, v in
                                                           sorted(changes.items())))
-        except ParameterError as err:  # validated already; should not happen
-            self.get_logger().error(f'could not apply {changes}: {err}')
+        except ParameterError as err:  # found by the build (no stable steady state)
+            if not self._stopping:
+                self.get_logger().error(f'could not build {changes}: {err}; parameters '
+                                        f'set back to the values in use')
+                self._roll_back(changes)
         except Exception as err:  # noqa: BLE001 - the build failed twice: keep publishing
             if not self._stopping:
-                self.get_logger().error(f'could not build {changes}: {err!r}')
+                self.get_logger().error(f'could not build {changes}: {err!r}; parameters '
+                                        f'set back to the values in use')
+                self._roll_back(changes)
         self._submit()
+
+    def _roll_back(self, changes: dict[str, Any]) -> None:
+        """
+        Set the parameters of a change that could not be built back to the values in use.
+
+        Names set again since (pending) keep their newer values; the parameters and
+        fault_state then tell the model that runs.
+        """
+        with self._lock:
+            names = [k for k in changes if k not in self._pending]
+        if {'speed_profile', 'pinion_speed_rpm'} & set(names):
+            # set together: a speed alone is refused while a profile runs
+            names = list(dict.fromkeys([*names, 'speed_profile', 'pinion_speed_rpm']))
+            if self._sim.profile_done:
+                # a profile's end: do not try that end speed again (it holds the profile's)
+                self._end_refused = list(self._sim.params['speed_profile'])
+        back = []
+        for name in names:
+            if name == '__channels__':
+                back.append(Parameter('channels', Parameter.Type.STRING_ARRAY,
+                                      list(self._channels_out)))
+            elif name == 'speed_profile':
+                back.append(Parameter(name, Parameter.Type.DOUBLE_ARRAY,
+                                      [float(v) for v in self._sim.params[name]]))
+            elif name in self._sim.params:
+                back.append(Parameter(name, value=self._sim.params[name]))
+        if not back:
+            return
+        self._rolling_back = True
+        try:
+            res = self.set_parameters_atomically(back)
+        finally:
+            self._rolling_back = False
+        if not res.successful:
+            self.get_logger().error(f'could not set the parameters back: {res.reason}')
+        self._publish_fault_state()
 
     def _end_profile(self) -> None:
         """
@@ -449,6 +492,8 @@ class SimulatorNode(Node):
         """
         if self._ending_profile or not self._sim.profile_done:
             return
+        if self._end_refused == list(self._sim.params['speed_profile']):
+            return                   # its end speed could not be built: hold the profile's
         with self._lock:
             if 'speed_profile' in self._pending or 'speed_profile' in self._in_flight:
                 return
