@@ -195,10 +195,13 @@ class PeriodicModel:
             raise UnstableModel('the propagators of a revolution overflow: the model has no '
                                 'steady state (unstable)')
         multiplier = float(np.max(np.abs(np.linalg.eigvals(mono))))
-        if multiplier >= 1.0:
+        if multiplier > 1.0 + 1e-6:      # 1 within rounding: undamped, conservative
             raise UnstableModel(f'the largest Floquet multiplier of a revolution is '
-                                f'{multiplier:.6g} >= 1: the model has no stable steady state')
+                                f'{multiplier:.6g} > 1: the model has no stable steady state')
         lhs = np.eye(NX) - mono
+        if np.linalg.cond(lhs) > 1e14:
+            raise UnstableModel('a Floquet multiplier of a revolution is 1: the model has no '
+                                'unique periodic steady state')
         za = psi[:, :NX, :NX] @ np.linalg.solve(lhs, psi[-1, :NX, NX]) + psi[:, :NX, NX]
         zb = psi[:, :NX, :NX] @ np.linalg.solve(lhs, psi[-1, :NX, NZ]) + psi[:, :NX, NZ]
 
