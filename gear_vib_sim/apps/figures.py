@@ -122,6 +122,17 @@ def _fmt(x: float, digits: int = 3) -> str:
     return f'{x:.{digits}g}'
 
 
+def _healthy_floor(floor: float, *amplitudes: float) -> str:
+    """
+    Say how small the lines of a healthy spectrum are: a bound, not their digits.
+
+    Their values are rounding (1e-17 or 4e-17 m as the BLAS in use sums), so the caption
+    gives the drawing floor they are below, or the largest if one is not.
+    """
+    top = max(amplitudes)
+    return f'below {floor:g} m' if top < floor else f'{top:.1g} m'
+
+
 def _pct(x: float, digits: int = 2) -> str:
     return f'{100 * x:.{digits}f} %'
 
@@ -602,7 +613,8 @@ def _spectra(series: _Series, name: str, paper: str, what: str) -> Figure:
         f'below {floor:g} m are drawn at the axis. **Matches:** the mesh harmonics '
         f'(1000-4000 Hz) hardly change: by at most {_pct(harm_change)}; the 4000 Hz line by '
         f'{_pct(h4[-1] / h4[0] - 1)} for the largest crack. Sidebands at 4000 -/+ '
-        f'{fp:.1f} Hz appear with the crack (healthy: {max(lower[0], upper[0]):.1g} m, '
+        f'{fp:.1f} Hz appear with the crack '
+        f'(healthy: {_healthy_floor(floor, lower[0], upper[0])}, '
         f'numerically zero) and grow with it, to {_fmt(lower[-1], 2)} / '
         f'{_fmt(upper[-1], 2)} m. **Does not match:** the sidebands stay small, '
         f"{_pct(side_rel)} of the 4000 Hz line for the largest crack, against the paper's "
