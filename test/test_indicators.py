@@ -188,7 +188,7 @@ def varying_angle(n: int, theta0: float = 0.0) -> np.ndarray:
 def test_tsa_recovers_shaft_orders_as_fft_bins():
     n = int(12.5 * FS / SHAFT_HZ)
     theta = varying_angle(n, theta0=0.7)
-    tsa = ind.tsa_from_angle(shaft_locked(theta), theta, points_per_rev=1024)
+    tsa = ind.tsa_from_angle(shaft_locked(theta), theta, points_per_rev=1024, angle='shaft')
     assert tsa.points_per_rev == 1024 and tsa.first_rev == 1 and tsa.n_revs >= 10
     amp = ind.order_amplitudes(tsa.signal)
     spec = np.fft.rfft(tsa.signal)
@@ -206,11 +206,11 @@ def test_tsa_noise_falls_as_one_over_sqrt_m():
     sigma = 1.0
     errors = {}
     for m_revs in (4, 16, 64, 256):
-        n = int(math.ceil((m_revs + 0.5) * FS / SHAFT_HZ))
+        n = int(math.ceil((m_revs + 1.5) * FS / SHAFT_HZ))
         theta = varying_angle(n)
         rng = np.random.default_rng(100 + m_revs)
         x = shaft_locked(theta) + rng.normal(0.0, sigma, n)
-        tsa = ind.tsa_from_angle(x, theta, points_per_rev=2048)
+        tsa = ind.tsa_from_angle(x, theta, points_per_rev=2048, angle='shaft')
         assert tsa.n_revs == m_revs
         truth = shaft_locked(2 * np.pi * np.arange(2048) / 2048)
         errors[m_revs] = ind.rms(tsa.signal - truth)
@@ -231,9 +231,13 @@ def test_tsa_from_pulses_matches_tsa_from_angle_at_constant_speed():
     pulses = offset + spr * np.arange(11)
     pulses = pulses[pulses < n]
     a = ind.tsa_from_pulses(x, pulses, points_per_rev=512)
-    b = ind.tsa_from_angle(x, theta, points_per_rev=512)
-    assert a.n_revs == pulses.size - 1 == b.n_revs
-    np.testing.assert_allclose(a.signal, b.signal, atol=1e-9)
+    revs, first = ind.resample_revolutions(x, theta, points_per_rev=512)
+    # revolutions between pulses, with a pulse before and after each
+    assert a.first_rev == 1 and a.n_revs == pulses.size - 3
+    b = revs[a.first_rev - first:a.first_rev - first + a.n_revs].mean(axis=0)
+    np.testing.assert_allclose(a.signal, b, atol=1e-9)
+    c = ind.tsa_from_pulses(x, pulses, points_per_rev=512, method='cubic')
+    assert c.n_revs == pulses.size - 1
     np.testing.assert_allclose(ind.angle_from_pulses(pulses, n), theta, atol=1e-9)
 
 
@@ -289,7 +293,7 @@ def test_streaming_resampler_is_the_cubic_spline_with_margins(monkeypatch):
         raise AssertionError('the streaming path must not fall back to CubicSpline')
     with monkeypatch.context() as m:                 # the fast path, not the fallback
         m.setattr(ind, 'CubicSpline', no_spline)
-        got = ind._resample(x, a, 1, 10, 2048, 'cubic', pad=16)
+        got = ind._resample(x, a, 1, 10, 2048, 'cubic', pad=16, angle='shaft')
     theta = (2 * math.pi * np.arange(1, 10)[:, None]
              + 2 * math.pi * np.arange(2048) / 2048).ravel()
     want = CubicSpline(a, x)(theta).reshape(9, 2048)
@@ -302,7 +306,7 @@ def test_streaming_resampler_is_the_cubic_spline_with_margins(monkeypatch):
     r_end = int(a[-17] // (2 * math.pi))
     with monkeypatch.context() as m:
         m.setattr(ind, 'CubicSpline', no_spline)
-        got = ind._resample(sig, a, 1, r_end, 2048, 'cubic', pad=16)
+        got = ind._resample(sig, a, 1, r_end, 2048, 'cubic', pad=16, angle='shaft')
     theta = (2 * math.pi * np.arange(1, r_end)[:, None]
              + 2 * math.pi * np.arange(2048) / 2048).ravel()
     t_true = (-w0 + np.sqrt(w0 * w0 + 2 * dw * theta)) / dw

@@ -51,16 +51,18 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 from scipy.interpolate import CubicSpline
-from scipy.signal import get_window
+from scipy.signal import firwin, get_window, kaiserord, resample_poly
 from scipy.signal.windows import general_cosine
 
 __all__ = [
     'rms', 'kurtosis', 'crest_factor', 'standardized_moment',
     'HFT90D', 'window', 'LineAmplitudes', 'line_amplitudes', 'sideband_frequencies',
     'sideband_orders',
-    'TSA', 'angle_from_pulses', 'resample_revolutions', 'tsa_from_angle', 'tsa_from_pulses',
-    'RollingTSA', 'order_amplitudes',
-    'TSAComponents', 'decompose_tsa', 'method2_residual',
+    'TSA', 'TSA_ANGLES', 'TSA_METHODS', 'anti_imaging_fir', 'band_limited_margin',
+    'interpolate_band_limited', 'angle_from_pulses', 'resample_revolutions', 'tsa_from_angle',
+    'tsa_from_pulses', 'RollingTSA', 'order_amplitudes',
+    'TSAComponents', 'decompose_tsa', 'DEGENERATE_RATIO', 'degenerate', 'tsa_indicators',
+    'method2_residual',
     'fm0', 'fm4', 'm6a', 'm8a', 'NA4History', 'energy_ratio', 'sideband_amplitudes',
     'sideband_energy_ratio', 'tsa_sideband_energy_ratio',
     'Moments', 'RollingMoments',
@@ -356,9 +358,130 @@ def _bspline3(coef: FloatArray, pos: FloatArray) -> FloatArray:
     return k0 + u * (k1 + u * (k2 + u * k3))
 
 
+TSA_METHODS = ('band_limited', 'cubic', 'linear')
+"""Interpolation of the samples to the TSA's angle grid (:func:`resample_revolutions`)."""
+
+TSA_ANGLES = ('once_per_rev', 'shaft')
+"""Angle conventions of the TSA (:func:`resample_revolutions`): the shaft angle read once per
+revolution, as a tachometer gives it (classical TSA, default), or at every sample."""
+
+_UP = 4                 # upsampling factor of the band-limited interpolation
+_FIR_ATTEN_DB = 100.0   # stop-band attenuation of the anti-imaging filter
+_FIR_PASS = 0.4         # pass-band edge, fraction of the sample rate (the simulator's anti-alias
+_FIR_STOP = 0.6         # cut-off is 0.4 fs); stop band from 0.6 fs: images of <= 0.4 fs removed
+
+
+@functools.lru_cache(maxsize=4)
+def anti_imaging_fir(up: int = _UP, atten_db: float = _FIR_ATTEN_DB,
+                     pass_edge: float = _FIR_PASS, stop_edge: float = _FIR_STOP) -> FloatArray:
+    """
+    Kaiser-window low-pass FIR that interpolates by ``up`` (for :func:`scipy.signal.resample_poly`).
+
+    Pass band to ``pass_edge`` and stop band (``atten_db`` down) from ``stop_edge``, both as
+    fractions of the input sample rate (Kaiser 1974; length and beta by
+    :func:`scipy.signal.kaiserord`).  The length is ``2 up half + 1``: ``half`` input samples
+    on each side.  Read-only (cached).
+    """
+    width = (stop_edge - pass_edge) * 2.0 / up          # relative to the output Nyquist
+    n, beta = kaiserord(atten_db, width)
+    half = -(-n // (2 * up))
+    h = firwin(2 * up * half + 1, (pass_edge + stop_edge) / up, window=('kaiser', beta))
+    h.flags.writeable = False
+    return h
+
+
+def band_limited_margin() -> int:
+    """Input samples needed beyond each end of the positions of :func:`interpolate_band_limited`."""
+    return (anti_imaging_fir().size // 2) // _UP + 8
+
+
+def interpolate_band_limited(x: ArrayLike, pos: ArrayLike) -> FloatArray:
+    """
+    Band-limited value of a sampled signal at fractional sample positions ``pos``.
+
+    Upsampling by 4 with :func:`anti_imaging_fir` (:func:`scipy.signal.resample_poly`, a
+    polyphase FIR: flat to 0.4 fs, images of everything below 0.4 fs 100 dB down), then the
+    interpolating cubic spline of the upsampled sequence (its images, near multiples of
+    4 fs, are at most ``((0.1 / 0.9) ** 4)``, -76 dB, of the content at 0.4 fs and far less
+    for lower frequencies).  Content between 0.4 fs and the Nyquist frequency is attenuated
+    and partly imaged: a TSA is exact up to shaft order ``0.4 fs / f_shaft``.  ``pos`` must
+    lie at least :func:`band_limited_margin` samples inside both ends of ``x``.
+    """
+    xs = _as_1d(x)
+    p = np.asarray(pos, dtype=float)
+    m = band_limited_margin() - 8
+    if p.size and (p.min() < m or p.max() > xs.size - 1 - m):
+        raise ValueError(f'positions must lie {m} samples inside the signal')
+    y = resample_poly(xs, _UP, 1, window=anti_imaging_fir())
+    coef = ndimage.spline_filter1d(y, order=3, mode='mirror')
+    return _bspline3(coef, np.clip(p * _UP, 1.0, y.size - 3.0))
+
+
+def _crossings(a: FloatArray, ks: NDArray) -> FloatArray:
+    """Fractional sample positions where the angle crosses ``2 pi k`` (linear inversion)."""
+    return np.interp(TWO_PI * ks, a, np.arange(a.size, dtype=float))
+
+
+@functools.lru_cache(maxsize=8)
+def _lagrange_weights(points: int) -> FloatArray:
+    """Cubic Lagrange weights of nodes -1, 0, 1, 2 at ``u = j / points``, shape (P, 4)."""
+    u = np.arange(points, dtype=float)[:, None] / points
+    w = np.hstack((-u * (u - 1) * (u - 2) / 6, (u + 1) * (u - 1) * (u - 2) / 2,
+                   -(u + 1) * u * (u - 2) / 2, (u + 1) * u * (u - 1) / 6))
+    w.flags.writeable = False
+    return w
+
+
+def _revolution_positions(a: FloatArray, r_first: int, r_end: int, points: int,
+                          angle: str) -> FloatArray:
+    """
+    Sample positions of the TSA points of revolutions ``r_first .. r_end - 1``, shape (M, P).
+
+    ``'once_per_rev'``: from the times the shaft angle crosses ``2 pi k`` only, as a
+    once-per-revolution tachometer gives them (the torsional vibration within a revolution
+    is not followed); between crossings ``k`` and ``k + 1`` the position is the cubic
+    through the crossings ``k - 1 .. k + 2`` (Lagrange; computed order tracking with a
+    polynomial fit of the pulse times, Fyfe & Munck 1997).  At constant speed that is the
+    linear interpolation of the classical TSA; under a speed ramp it has no phase error of
+    the first orders.  Needs the crossings of ``2 pi (r_first - 1)`` and ``2 pi (r_end + 1)``.
+    ``'shaft'``: the angle of every sample, inverted band-limited (the angle's deviation
+    from a straight line upsampled like the signal, then inverted linearly on the 4x grid),
+    so the TSA follows the torsional vibration too.
+    """
+    if angle == 'once_per_rev':
+        c = _crossings(a, np.arange(r_first - 1, r_end + 2))
+        k = np.arange(r_end - r_first)[:, None] + np.arange(4)
+        return c[k] @ _lagrange_weights(points).T
+    if angle != 'shaft':
+        raise ValueError(f"angle must be one of {', '.join(TSA_ANGLES)}, got {angle!r}")
+    u = np.arange(points, dtype=float) / points
+    theta = TWO_PI * (np.arange(r_first, r_end, dtype=float)[:, None] + u)
+    m = band_limited_margin()
+    i0 = max(int(np.searchsorted(a, theta[0, 0])) - m, 0)
+    i1 = min(int(np.searchsorted(a, theta[-1, -1])) + m, a.size)
+    aa = a[i0:i1]
+    n = aa.size
+    slope = (aa[-1] - aa[0]) / (n - 1)
+    dev = aa - (aa[0] + slope * np.arange(n))
+    up = resample_poly(dev, _UP, 1, window=anti_imaging_fir())
+    grid = np.arange(up.size, dtype=float) / _UP
+    au = up + aa[0] + slope * grid
+    k = (m - 8) * _UP           # the filter's edge transients (zero padding) left out
+    return i0 + np.interp(theta, au[k:-k], grid[k:-k])
+
+
 def _resample(x: FloatArray, a: FloatArray, r_first: int, r_end: int, points: int,
-              method: str, pad: int = 16) -> FloatArray:
+              method: str, pad: int = 16, angle: str = 'once_per_rev') -> FloatArray:
     """Revolutions ``r_first .. r_end - 1`` resampled to ``points`` each: shape (M, P)."""
+    if method == 'band_limited':
+        pos = _revolution_positions(a, r_first, r_end, points, angle)
+        m = band_limited_margin()
+        i0 = max(int(math.floor(pos[0, 0])) - m, 0)
+        i1 = min(int(math.ceil(pos[-1, -1])) + m + 1, x.size)
+        return interpolate_band_limited(x[i0:i1], pos - i0)
+    if angle != 'shaft':
+        raise ValueError(f"method {method!r} interpolates the angle as sampled: use "
+                         "angle='shaft' (or method='band_limited')")
     revs = np.arange(r_first, r_end, dtype=float).reshape(-1, 1)
     theta = (TWO_PI * revs + TWO_PI * np.arange(points) / points).ravel()
     i0 = max(int(np.searchsorted(a, theta[0])) - pad, 0)
@@ -381,28 +504,50 @@ def _resample(x: FloatArray, a: FloatArray, r_first: int, r_end: int, points: in
     elif method in ('cubic', 'linear'):
         y = _lerp(aa, xx, theta)
     else:
-        raise ValueError(f"method must be 'cubic' or 'linear', got {method!r}")
+        raise ValueError(f"method must be one of {', '.join(TSA_METHODS)}, got {method!r}")
     return y.reshape(r_end - r_first, points)
 
 
+def _rev_range(a: FloatArray, margin: int, angle: str) -> tuple[int, int]:
+    """
+    First and end revolution a record (or a stream's buffer) can resample.
+
+    Every revolution needs ``margin`` samples beyond both of its ends and, with
+    ``'once_per_rev'``, the crossings of the revolution before it and after it.
+    """
+    n = a.size
+    if n <= 2 * margin + 1:
+        return 0, 0
+    r_first = math.ceil(a[margin] / TWO_PI - 1e-9)
+    r_end = math.floor(a[n - 1 - margin] / TWO_PI + 1e-9)
+    if angle == 'once_per_rev':
+        if TWO_PI * (r_first - 1) < a[0]:
+            r_first += 1
+        r_end = min(r_end, math.floor(a[-1] / TWO_PI + 1e-9) - 1)
+    return r_first, r_end
+
+
 def resample_revolutions(x: ArrayLike, angle_rad: ArrayLike, points_per_rev: int = 2048,
-                         method: str = 'cubic',
-                         max_rev: int | None = None) -> tuple[FloatArray, int]:
+                         method: str = 'band_limited', max_rev: int | None = None,
+                         angle: str = 'once_per_rev',
+                         min_rev: int | None = None) -> tuple[FloatArray, int]:
     """
     Resample every complete revolution of a record to ``points_per_rev`` angles.
 
     Revolution ``r`` spans pinion angles ``[2 pi r, 2 pi (r + 1))`` and point ``j`` of it is
     at ``2 pi (r + j / P)``: the revolutions are locked to the angle origin, so records
-    averaged separately stay in phase.  A revolution is used when its start is at or after
-    the first sample and its end ``2 pi (r + 1)`` at most one sample interval past the last
-    one (the last point, ``2 pi / P`` before the end, is then at most a fraction of a sample
-    outside and extrapolated).  ``max_rev`` caps ``r + 1``.
+    averaged separately stay in phase.  ``min_rev`` and ``max_rev`` bound ``r`` and
+    ``r + 1``.
 
-    ``method``: ``'cubic'`` (default; cubic spline through the samples, error about
-    ``(pi f / fs)^4``, negligible up to the mesh harmonics) or ``'linear'`` (``np.interp``
-    style; attenuates high orders by up to ``(pi f / fs)^2 / 3``, 2 % at 4 kHz / 51.2 kHz).
-    Choose ``P`` at least the samples per revolution (1536 at 2000 rpm, 51.2 kHz) to keep
-    everything up to the Nyquist frequency; 2048 is the default.
+    ``method``: ``'band_limited'`` (default, :func:`interpolate_band_limited`: no
+    interpolation images; a revolution is used when :func:`band_limited_margin` samples
+    lie beyond both of its ends, and, for ``angle='once_per_rev'``, the revolution before
+    it starts inside the record), or the interpolating ``'cubic'`` (cubic spline through
+    the samples) and ``'linear'``, which take the angle as sampled (``angle='shaft'``) and
+    whose images fold back between the mesh harmonics (docs/monitor.md, "TSA").
+    ``angle``: :data:`TSA_ANGLES`, see :func:`_revolution_positions`.
+    Choose ``P`` at least the samples per revolution (1536 at 2000 rpm, 51.2 kHz);
+    2048 is the default.
 
     Returns ``(revolutions, first_rev)`` with ``revolutions`` of shape (M, P).
     """
@@ -412,27 +557,37 @@ def resample_revolutions(x: ArrayLike, angle_rad: ArrayLike, points_per_rev: int
         raise ValueError(f'signal and angle differ in length ({xs.size} != {a.size})')
     if points_per_rev < 4:
         raise ValueError(f'points_per_rev must be >= 4, got {points_per_rev}')
+    if method not in TSA_METHODS:
+        raise ValueError(f"method must be one of {', '.join(TSA_METHODS)}, got {method!r}")
+    if angle not in TSA_ANGLES:
+        raise ValueError(f"angle must be one of {', '.join(TSA_ANGLES)}, got {angle!r}")
     _check_angle(a)
     if a.size < 2:
         raise ValueError('record holds no complete revolution')
-    r_first = math.ceil(a[0] / TWO_PI - 1e-9)
-    r_end = math.floor((a[-1] + (a[-1] - a[-2])) / TWO_PI + 1e-9)
+    if method == 'band_limited':
+        r_first, r_end = _rev_range(a, band_limited_margin(), angle)
+    else:
+        r_first = math.ceil(a[0] / TWO_PI - 1e-9)
+        r_end = math.floor((a[-1] + (a[-1] - a[-2])) / TWO_PI + 1e-9)
     if max_rev is not None:
         r_end = min(r_end, max_rev)
+    if min_rev is not None:
+        r_first = max(r_first, min_rev)
     if r_end <= r_first:
-        raise ValueError('record holds no complete revolution')
-    return _resample(xs, a, r_first, r_end, points_per_rev, method), r_first
+        raise ValueError('record holds no complete revolution (with the interpolation margin)')
+    return _resample(xs, a, r_first, r_end, points_per_rev, method, angle=angle), r_first
 
 
 def tsa_from_angle(x: ArrayLike, angle_rad: ArrayLike, points_per_rev: int = 2048,
-                   method: str = 'cubic') -> TSA:
+                   method: str = 'band_limited', angle: str = 'once_per_rev') -> TSA:
     """
     Time-synchronous average of every complete revolution (:func:`resample_revolutions`).
 
-    Components locked to the shaft keep their amplitude; the rest (noise, the other gear's
-    orders when not commensurate) falls as ``1 / sqrt(M)`` in RMS.
+    Equal weights (the TSA of the literature, McFadden 1987): components locked to the
+    shaft keep their amplitude; the rest (noise, the other gear's orders when not
+    commensurate) falls as ``1 / sqrt(M)`` in RMS.  ``TSA.n_revs`` is the number averaged.
     """
-    revs, first = resample_revolutions(x, angle_rad, points_per_rev, method)
+    revs, first = resample_revolutions(x, angle_rad, points_per_rev, method, angle=angle)
     return TSA(revs.mean(axis=0), revs.shape[0], first)
 
 
@@ -459,17 +614,23 @@ def angle_from_pulses(pulse_positions: ArrayLike, n_samples: int) -> FloatArray:
 
 
 def tsa_from_pulses(x: ArrayLike, pulse_positions: ArrayLike, points_per_rev: int = 2048,
-                    method: str = 'cubic') -> TSA:
+                    method: str = 'band_limited') -> TSA:
     """
     TSA of the revolutions between consecutive once-per-revolution pulses.
 
-    Revolution 0 starts at the first pulse; only revolutions that end by the last pulse are
-    used (no extrapolated speed).  See :func:`angle_from_pulses`.
+    Revolution 0 starts at the first pulse; only revolutions between pulses are used (no
+    extrapolated speed; the band-limited default also needs a pulse before and after each
+    revolution, so revolutions 1 .. K - 3 of K pulses).  See :func:`angle_from_pulses`.
     """
     xs = _as_1d(x)
     p = _as_1d(pulse_positions, 'pulse positions')
     angle = angle_from_pulses(p, xs.size)
-    revs, first = resample_revolutions(xs, angle, points_per_rev, method, max_rev=p.size - 1)
+    if method == 'band_limited':     # the cubic through the pulses needs one on each side
+        revs, first = resample_revolutions(xs, angle, points_per_rev, method,
+                                           max_rev=p.size - 2, min_rev=1)
+    else:
+        revs, first = resample_revolutions(xs, angle, points_per_rev, method,
+                                           max_rev=p.size - 1, angle='shaft')
     return TSA(revs.mean(axis=0), revs.shape[0], first)
 
 
@@ -479,25 +640,37 @@ class RollingTSA:
 
     :meth:`push` takes blocks of samples with their pinion angles (any block length, the
     revolutions need not align with blocks); samples of an unfinished revolution are kept
-    for the next block.  A revolution is resampled once ``margin`` samples beyond its end
-    have arrived, so the cubic spline sees the same neighbourhood as in a long record (end
-    effects decay by about 0.27 per sample: 16 samples make them ~1e-9).  The first
-    revolution used is the first that starts at least ``margin`` samples into the stream.
-    If the shaft stops and more than ``max_buffer`` samples pile up without a revolution,
-    the oldest are dropped and the stream is re-synchronised.
+    for the next block.  A revolution is resampled (:func:`resample_revolutions`, same
+    ``method`` and ``angle``) once ``margin`` samples beyond its end have arrived, so it
+    sees the same neighbourhood as in a long record: the rolling TSA of a window equals
+    :func:`tsa_from_angle` of any record holding those revolutions with their margins
+    (default :func:`band_limited_margin` for ``'band_limited'``, 16 for the splines,
+    whose end effects decay by about 0.27 per sample).  The first revolution used is the
+    first that starts at least ``margin`` samples into the stream (and, for
+    ``'once_per_rev'``, after the crossing of the revolution before it).  If the shaft
+    stops and more than ``max_buffer`` samples pile up without a revolution, the oldest
+    are dropped and the stream is re-synchronised.
     """
 
-    def __init__(self, points_per_rev: int = 2048, n_revs: int = 10, method: str = 'cubic',
-                 margin: int = 16, max_buffer: int = 1 << 20):
+    def __init__(self, points_per_rev: int = 2048, n_revs: int = 10,
+                 method: str = 'band_limited', margin: int | None = None,
+                 max_buffer: int = 1 << 20, angle: str = 'once_per_rev'):
         if n_revs < 1:
             raise ValueError(f'n_revs must be >= 1, got {n_revs}')
         if points_per_rev < 4:
             raise ValueError(f'points_per_rev must be >= 4, got {points_per_rev}')
-        if method not in ('cubic', 'linear'):
-            raise ValueError(f"method must be 'cubic' or 'linear', got {method!r}")
+        if method not in TSA_METHODS:
+            raise ValueError(f"method must be one of {', '.join(TSA_METHODS)}, got {method!r}")
+        if angle not in TSA_ANGLES or (method != 'band_limited' and angle != 'shaft'):
+            raise ValueError(f'angle {angle!r} does not go with method {method!r}')
+        if margin is None:
+            margin = band_limited_margin() if method == 'band_limited' else 16
+        if method == 'band_limited':
+            margin = max(int(margin), band_limited_margin())
         self.points_per_rev = int(points_per_rev)
         self.n_revs = int(n_revs)
         self.method = method
+        self.angle = angle
         self.margin = max(int(margin), 1)
         self.max_buffer = int(max_buffer)
         self._ring = np.zeros((self.n_revs, self.points_per_rev))
@@ -537,25 +710,24 @@ class RollingTSA:
             a = np.concatenate((self._a, a))
         _check_angle(a)
         m = self.margin
-        n = a.size
         done = 0
-        if n > 2 * m + 1:
-            if self._next_rev is None:
-                self._next_rev = math.ceil(a[m] / TWO_PI - 1e-9)
-            r_end = math.floor(a[n - 1 - m] / TWO_PI + 1e-9)
-            if r_end > self._next_rev:
-                revs = _resample(xs, a, self._next_rev, r_end, self.points_per_rev,
-                                 self.method, pad=m)
-                for row in revs[-self.n_revs:]:
-                    self._ring[self._pos] = row
-                    self._pos = (self._pos + 1) % self.n_revs
-                done = revs.shape[0]
-                self._count += done
-                self.total_revs += done
-                self._next_rev = r_end
-                self.last_rev = r_end - 1
+        r_first, r_end = _rev_range(a, m, self.angle)
+        if self._next_rev is None and r_end > r_first:
+            self._next_rev = r_first
+        if self._next_rev is not None and r_end > self._next_rev:
+            revs = _resample(xs, a, self._next_rev, r_end, self.points_per_rev,
+                             self.method, pad=m, angle=self.angle)
+            for row in revs[-self.n_revs:]:
+                self._ring[self._pos] = row
+                self._pos = (self._pos + 1) % self.n_revs
+            done = revs.shape[0]
+            self._count += done
+            self.total_revs += done
+            self._next_rev = r_end
+            self.last_rev = r_end - 1
         if self._next_rev is not None:
-            keep = max(int(np.searchsorted(a, TWO_PI * self._next_rev)) - m - 1, 0)
+            back = 1 if self.angle == 'once_per_rev' else 0    # the crossing before
+            keep = max(int(np.searchsorted(a, TWO_PI * (self._next_rev - back))) - m - 1, 0)
         else:
             keep = 0
         self._x, self._a = xs[keep:].copy(), a[keep:].copy()
