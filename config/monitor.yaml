@@ -13,6 +13,8 @@
     update_revs: 5  # 1
     points_per_rev: 2048  # 1
     harmonics: [1, 2, 3, 4]  # -
+    ser_harmonic: 1  # 1
+    tsa_angle: 'once_per_rev'  # -
     n_sidebands: 6  # 1
     n_shaft_orders: 2  # 1
     baseline_revs: 100  # 1

@@ -22,7 +22,8 @@ Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.ph
     gear-vib stiffness [--params-file F] [-p name:=value ...] [--json] [--table3]
     gear-vib params [--markdown]
     gear-vib simulate [--params-file F] [-p name:=value ...] --duration S --out FILE.npz
-    gear-vib indicators FILE.npz [--channel C] [--baseline HEALTHY.npz] [--json]
+    gear-vib indicators FILE.npz [--channel C] [--baseline HEALTHY.npz] [--ser-harmonic H]
+                        [--tsa-angle A] [--revs FIRST:END] [--json]
     gear-vib figures --out DIR [--update-doc FILE.md]
     gear-vib simulator [--ros-args ...]
     gear-vib monitor [--ros-args ...]
@@ -204,6 +205,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _num(value: float | None, fmt: str) -> str:
+    """A number, or 'not defined' for None (a degenerate residual)."""
+    return 'not defined' if value is None else format(value, fmt)
+
+
 def _cmd_indicators(args: argparse.Namespace) -> int:
     from .recording import load_recording
     from .report import indicator_report
@@ -212,26 +218,33 @@ def _cmd_indicators(args: argparse.Namespace) -> int:
         rec = load_recording(args.file)
         base = load_recording(args.baseline) if args.baseline else None
         harmonics = [int(h) for h in args.harmonics.split(',')]
-        report = indicator_report(rec, args.channel, harmonics, args.sidebands, base)
+        revs = None
+        if args.revs:
+            first, end = (int(v) for v in args.revs.split(':'))
+            revs = (first, end)
+        report = indicator_report(rec, args.channel, harmonics, args.sidebands, base,
+                                  ser_harmonic=args.ser_harmonic, tsa_angle=args.tsa_angle,
+                                  revs=revs)
     except (OSError, ValueError) as exc:
         print(f'gear-vib: {exc}', file=sys.stderr)
         return 2
     if args.json:
-        print(json.dumps(report, indent=2))
+        print(json.dumps(report, indent=2, allow_nan=False))
         return 0
     u = report['unit']
     print(f"{report['channel']} [{u}], {report['duration_s']:.3f} s at "
           f"{report['sample_rate_hz']:g} Hz, mesh {report['mesh_frequency_hz']:.2f} Hz, "
           f"TSA over {report['revolutions_averaged']} revolutions")
     raw, res = report['raw'], report['tsa_residual']
-    print(f"raw signal:    RMS {raw['rms']:.4e}  kurtosis {raw['kurtosis']:.3f}  "
-          f"crest factor {raw['crest_factor']:.3f}")
-    print(f"TSA residual:  RMS {res['rms']:.4e}  kurtosis {res['kurtosis']:.3f}")
+    print(f"raw signal:    RMS {raw['rms']:.4e}  kurtosis {_num(raw['kurtosis'], '.3f')}  "
+          f"crest factor {_num(raw['crest_factor'], '.3f')}")
+    print(f"TSA residual:  RMS {res['rms']:.4e}  kurtosis {_num(res['kurtosis'], '.3f')}")
     if 'method2_residual' in report:
         m2 = report['method2_residual']
-        print(f"Method 2:      RMS {m2['rms']:.4e}  kurtosis {m2['kurtosis']:.3f} "
+        print(f"Method 2:      RMS {m2['rms']:.4e}  kurtosis {_num(m2['kurtosis'], '.3f')} "
               '(minus the baseline recording)')
-    print(f"FM0 {report['fm0']:.4f}   FM4 {report['fm4']:.3f}   SER {report['ser']:.4e}")
+    print(f"FM0 {_num(report['fm0'], '.4f')}   FM4 {_num(report['fm4'], '.3f')}   "
+          f"SER(h{report['ser_harmonic']}) {_num(report['ser'], '.4e')}")
     for line in report['lines']:
         side = '  '.join(f"{sb['k']:+d}: {sb['amplitude']:.3e}" for sb in line['sidebands'])
         print(f"  {line['mesh_hz']:8.1f} Hz  {line['mesh_amplitude']:.4e}   sidebands {side}")
@@ -375,6 +388,13 @@ def build_parser() -> argparse.ArgumentParser:
     ic.add_argument('--channel', default='pinion_y_accel')
     ic.add_argument('--harmonics', default='1,2,3,4', metavar='H,H,...')
     ic.add_argument('--sidebands', type=int, default=3, metavar='N')
+    ic.add_argument('--ser-harmonic', type=int, default=1, metavar='H',
+                    help='mesh harmonic of the Sideband Energy Ratio (default 1)')
+    ic.add_argument('--tsa-angle', default='once_per_rev', choices=('once_per_rev', 'shaft'),
+                    help='TSA on the angle read once per revolution (classical, default) or '
+                         'on the angle of every sample')
+    ic.add_argument('--revs', metavar='FIRST:END',
+                    help='average only revolutions FIRST..END-1 (a monitor window)')
     ic.add_argument('--baseline', metavar='HEALTHY.npz',
                     help="healthy recording at the same operating point: adds the paper's "
                          "'Method 2' residual")

@@ -16,56 +16,81 @@
 Indicator report of one channel of a recording (what ``gear-vib indicators`` prints).
 
 Time-domain RMS, kurtosis and crest factor (paper Eqs. 23-24) of the raw signal; from the
-time-synchronous average over whole pinion revolutions (angle from the ``pinion_angle``
-channel; the band-limited chirp-z TSA of
-:mod:`gear_vib_sim.signal_processing.order_spectrum` at constant speed, the spline TSA
-otherwise): the mesh-harmonic and sideband amplitudes (exact shaft-order bins), the residual
-(TSA minus regular: shaft orders 1-2 and the mesh harmonics) with its RMS and kurtosis, FM0,
-FM4 (on the difference signal) and SER; and, with a healthy baseline recording of the same
-operating point, the paper's "Method 2" residual (cracked minus healthy) with its RMS and
-kurtosis.
+time-synchronous average over whole pinion revolutions (the band-limited TSA of
+:func:`gear_vib_sim.signal_processing.indicators.tsa_from_angle`, on the ``pinion_angle``
+channel, equal weights, the monitor's TSA; angle convention ``tsa_angle``): the
+mesh-harmonic and sideband amplitudes (exact shaft-order bins) and the indicators of
+:func:`gear_vib_sim.signal_processing.indicators.tsa_indicators` (the residual = TSA minus
+regular: shaft orders 1-2 and the mesh harmonics, with its RMS, kurtosis and crest factor,
+FM0, FM4, M6A, M8A on the difference signal, energy ratio, SER of ``ser_harmonic``); and,
+with a healthy baseline recording of the same operating point, the paper's "Method 2"
+residual (cracked minus healthy) with its RMS and kurtosis.  Indicators that are not
+defined (a degenerate residual) are ``None``.
 
 Pure module: no ROS import.
 """
 from __future__ import annotations
 
+import math
 from typing import Any, Sequence
-
-import numpy as np
 
 from .recording import Recording
 from ..signal_processing import indicators as ind
-from ..signal_processing.order_spectrum import SpeedVariationError, tsa_chirp_z
 
-__all__ = ['indicator_report']
+__all__ = ['indicator_report', 'json_safe']
 
 
-def _tsa(rec: Recording, channel: str, points_per_rev: int) -> tuple[np.ndarray, str]:
-    """Return the band-limited chirp-z TSA at constant speed, the spline TSA otherwise."""
-    x, angle = rec.channels[channel], rec.channels['pinion_angle']
-    try:
-        return tsa_chirp_z(x, angle, points_per_rev).signal, 'chirp-z'
-    except SpeedVariationError:
-        return ind.tsa_from_angle(x, angle, points_per_rev).signal, 'spline'
+def json_safe(value: Any) -> Any:
+    """``value`` with every non-finite float replaced by None (JSON has no NaN)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    return value
+
+
+def _defined(value: float) -> float | None:
+    value = float(value)
+    return value if math.isfinite(value) else None
 
 
 def indicator_report(rec: Recording, channel: str = 'pinion_y_accel',
                      harmonics: Sequence[int] = (1, 2, 3, 4), n_sidebands: int = 3,
                      baseline: Recording | None = None,
-                     points_per_rev: int = 2048) -> dict[str, Any]:
-    """Return the indicators of ``channel`` (see the module docstring); amplitudes in its unit."""
+                     points_per_rev: int = 2048, ser_harmonic: int = 1,
+                     tsa_angle: str = 'once_per_rev',
+                     revs: tuple[int, int] | None = None) -> dict[str, Any]:
+    """
+    Return the indicators of ``channel`` (see the module docstring); amplitudes in its unit.
+
+    ``revs = (first, end)``: average only revolutions ``first .. end - 1`` (the window of
+    a monitor update: its ``end_rev`` and ``window_revs``).
+    """
     if channel not in rec.channels:
         known = ', '.join(sorted(rec.channels))
         raise ValueError(f'no channel {channel!r}; the file has: {known}')
     if 'pinion_angle' not in rec.channels:
         raise ValueError('the recording has no pinion_angle channel (needed for the TSA)')
+    if tsa_angle not in ind.TSA_ANGLES:
+        raise ValueError(f"tsa_angle must be one of {', '.join(ind.TSA_ANGLES)}, "
+                         f'got {tsa_angle!r}')
     x = rec.channels[channel]
+    angle = rec.channels['pinion_angle']
     teeth = int(rec.params['pinion_teeth'])
     rpm = float(rec.params['pinion_speed_rpm'])
     shaft_hz, mesh_hz = rpm / 60.0, teeth * rpm / 60.0
-    tsa, method = _tsa(rec, channel, points_per_rev)
-    parts = ind.decompose_tsa(tsa, teeth)
-    amps = ind.sideband_amplitudes(parts.amplitudes, teeth, list(harmonics), n_sidebands)
+    lo, hi = (None, None) if revs is None else revs
+    rows, first = ind.resample_revolutions(x, angle, points_per_rev, angle=tsa_angle,
+                                           min_rev=lo, max_rev=hi)
+    if revs is not None and (first != lo or first + rows.shape[0] != hi):
+        raise ValueError(f'revolutions {lo}..{hi - 1} are not all in the recording (with the '
+                         'interpolation margin)')
+    tsa = rows.mean(axis=0)
+    got = ind.tsa_indicators(tsa, teeth, list(harmonics), n_sidebands, ser_harmonic)
+    v = got.values
+    amps = got.sidebands
     orders = ind.sideband_orders(teeth, list(harmonics), n_sidebands)
     lines = []
     for h, row_a, row_o in zip(harmonics, amps, orders):
@@ -74,18 +99,19 @@ def indicator_report(rec: Recording, channel: str = 'pinion_y_accel',
                       'sidebands': [{'k': int(o - h * teeth), 'hz': float(o * shaft_hz),
                                      'amplitude': float(a)}
                                     for o, a in zip(row_o, row_a) if o != h * teeth]})
-    revs = int(np.floor(rec.channels['pinion_angle'][-1] / (2 * np.pi))
-               - np.ceil(rec.channels['pinion_angle'][0] / (2 * np.pi)))
     out: dict[str, Any] = {
         'channel': channel, 'unit': rec.units.get(channel, ''),
         'duration_s': rec.duration_s, 'sample_rate_hz': rec.sample_rate_hz,
         'mesh_frequency_hz': mesh_hz, 'shaft_frequency_hz': shaft_hz,
-        'revolutions_averaged': revs, 'tsa_method': method,
+        'revolutions_averaged': int(rows.shape[0]), 'first_revolution': int(first),
+        'tsa_method': 'band-limited', 'tsa_angle': tsa_angle,
         'raw': {'rms': ind.rms(x), 'kurtosis': ind.kurtosis(x),
                 'crest_factor': ind.crest_factor(x, centre=True)},
-        'tsa_residual': {'rms': ind.rms(parts.residual), 'kurtosis': ind.kurtosis(parts.residual)},
-        'fm0': ind.fm0(tsa, teeth), 'fm4': ind.fm4(parts.difference),
-        'ser': ind.tsa_sideband_energy_ratio(parts.amplitudes, teeth, 1, 6),
+        'tsa_residual': {'rms': v['residual_rms'], 'kurtosis': _defined(v['residual_kurtosis']),
+                         'crest_factor': _defined(v['residual_crest_factor'])},
+        'fm0': _defined(v['fm0']), 'fm4': _defined(v['fm4']), 'm6a': _defined(v['m6a']),
+        'm8a': _defined(v['m8a']), 'energy_ratio': _defined(v['energy_ratio']),
+        'ser': _defined(v['ser']), 'ser_harmonic': int(ser_harmonic),
         'lines': lines,
     }
     if baseline is not None:
@@ -93,5 +119,5 @@ def indicator_report(rec: Recording, channel: str = 'pinion_y_accel',
             raise ValueError(f'the baseline has no channel {channel!r}')
         n = min(len(x), len(baseline.channels[channel]))
         r = ind.method2_residual(x[:n], baseline.channels[channel][:n])
-        out['method2_residual'] = {'rms': ind.rms(r), 'kurtosis': ind.kurtosis(r)}
-    return out
+        out['method2_residual'] = {'rms': ind.rms(r), 'kurtosis': _defined(ind.kurtosis(r))}
+    return json_safe(out)

@@ -61,7 +61,8 @@ __all__ = [
     'TSA', 'TSA_ANGLES', 'TSA_METHODS', 'anti_imaging_fir', 'band_limited_margin',
     'interpolate_band_limited', 'angle_from_pulses', 'resample_revolutions', 'tsa_from_angle',
     'tsa_from_pulses', 'RollingTSA', 'order_amplitudes',
-    'TSAComponents', 'decompose_tsa', 'DEGENERATE_RATIO', 'degenerate', 'tsa_indicators',
+    'TSAComponents', 'decompose_tsa', 'DEGENERATE_RATIO', 'degenerate', 'TSAIndicators',
+    'tsa_indicators',
     'method2_residual',
     'fm0', 'fm4', 'm6a', 'm8a', 'NA4History', 'energy_ratio', 'sideband_amplitudes',
     'sideband_energy_ratio', 'tsa_sideband_energy_ratio',
@@ -418,8 +419,12 @@ def interpolate_band_limited(x: ArrayLike, pos: ArrayLike) -> FloatArray:
 
 
 def _crossings(a: FloatArray, ks: NDArray) -> FloatArray:
-    """Fractional sample positions where the angle crosses ``2 pi k`` (linear inversion)."""
-    return np.interp(TWO_PI * ks, a, np.arange(a.size, dtype=float))
+    """
+    Fractional sample positions where the angle crosses ``2 pi k`` (linear inversion).
+
+    Linear extrapolation beyond the ends (:func:`_rev_range` allows one sample interval).
+    """
+    return _lerp(a, np.arange(a.size, dtype=float), TWO_PI * np.asarray(ks, dtype=float))
 
 
 @functools.lru_cache(maxsize=8)
@@ -443,7 +448,8 @@ def _revolution_positions(a: FloatArray, r_first: int, r_end: int, points: int,
     through the crossings ``k - 1 .. k + 2`` (Lagrange; computed order tracking with a
     polynomial fit of the pulse times, Fyfe & Munck 1997).  At constant speed that is the
     linear interpolation of the classical TSA; under a speed ramp it has no phase error of
-    the first orders.  Needs the crossings of ``2 pi (r_first - 1)`` and ``2 pi (r_end + 1)``.
+    the first orders (a revolution where the cubic would not be monotonic is interpolated
+    linearly).  Needs the crossings of ``2 pi (r_first - 1)`` and ``2 pi (r_end + 1)``.
     ``'shaft'``: the angle of every sample, inverted band-limited (the angle's deviation
     from a straight line upsampled like the signal, then inverted linearly on the 4x grid),
     so the TSA follows the torsional vibration too.
@@ -451,7 +457,16 @@ def _revolution_positions(a: FloatArray, r_first: int, r_end: int, points: int,
     if angle == 'once_per_rev':
         c = _crossings(a, np.arange(r_first - 1, r_end + 2))
         k = np.arange(r_end - r_first)[:, None] + np.arange(4)
-        return c[k] @ _lagrange_weights(points).T
+        pos = c[k] @ _lagrange_weights(points).T
+        # a speed that changes within a revolution (a shaft stopping) can make the cubic
+        # overshoot: such revolutions are interpolated linearly between their crossings
+        lo, hi = c[1:-2, None], c[2:-1, None]
+        bad = (np.any(np.diff(pos, axis=1) <= 0.0, axis=1) | np.any(pos < lo, axis=1)
+               | np.any(pos >= hi, axis=1))
+        if bad.any():
+            u = np.arange(points, dtype=float) / points
+            pos[bad] = lo[bad] + u * (hi[bad] - lo[bad])
+        return pos
     if angle != 'shaft':
         raise ValueError(f"angle must be one of {', '.join(TSA_ANGLES)}, got {angle!r}")
     u = np.arange(points, dtype=float) / points
@@ -476,8 +491,8 @@ def _resample(x: FloatArray, a: FloatArray, r_first: int, r_end: int, points: in
     if method == 'band_limited':
         pos = _revolution_positions(a, r_first, r_end, points, angle)
         m = band_limited_margin()
-        i0 = max(int(math.floor(pos[0, 0])) - m, 0)
-        i1 = min(int(math.ceil(pos[-1, -1])) + m + 1, x.size)
+        i0 = max(int(math.floor(pos.min())) - m, 0)
+        i1 = min(int(math.ceil(pos.max())) + m + 1, x.size)
         return interpolate_band_limited(x[i0:i1], pos - i0)
     if angle != 'shaft':
         raise ValueError(f"method {method!r} interpolates the angle as sampled: use "
@@ -520,10 +535,10 @@ def _rev_range(a: FloatArray, margin: int, angle: str) -> tuple[int, int]:
         return 0, 0
     r_first = math.ceil(a[margin] / TWO_PI - 1e-9)
     r_end = math.floor(a[n - 1 - margin] / TWO_PI + 1e-9)
-    if angle == 'once_per_rev':
-        if TWO_PI * (r_first - 1) < a[0]:
+    if angle == 'once_per_rev':      # crossings at most one sample interval outside
+        if TWO_PI * (r_first - 1) < a[0] - (a[1] - a[0]):
             r_first += 1
-        r_end = min(r_end, math.floor(a[-1] / TWO_PI + 1e-9) - 1)
+        r_end = min(r_end, math.floor((a[-1] + (a[-1] - a[-2])) / TWO_PI + 1e-9) - 1)
     return r_first, r_end
 
 
@@ -695,6 +710,23 @@ class RollingTSA:
     def full(self) -> bool:
         return self._count >= self.n_revs
 
+    @property
+    def lookahead_revs(self) -> int:
+        """Revolutions after a revolution's end before it can be resampled (the next crossing)."""
+        return 1 if self.angle == 'once_per_rev' else 0
+
+    def ready_at(self, end_rev: int) -> tuple[float, int]:
+        """
+        When revolutions up to ``end_rev - 1`` can be resampled: ``(angle, samples)``.
+
+        They are, once a block's angle at ``samples`` samples before its last sample
+        reaches ``angle`` (``samples`` may be -1: one sample interval beyond the last, as
+        :func:`_rev_range` extrapolates a crossing).
+        """
+        if self.lookahead_revs:
+            return TWO_PI * (end_rev + self.lookahead_revs), -1
+        return TWO_PI * end_rev, self.margin
+
     def push(self, x: ArrayLike, angle_rad: ArrayLike) -> int:
         """Add a block; return the number of revolutions completed by it."""
         xs = np.asarray(x, dtype=float).ravel()
@@ -841,6 +873,76 @@ def decompose_tsa(tsa: ArrayLike, teeth: int, n_shaft_orders: int = 2,
     if s.size % 2 == 0:
         amp[-1] *= 0.5
     return TSAComponents(s.copy(), regular, residual, difference, amp, teeth)
+
+
+DEGENERATE_RATIO = 1e-6
+"""A residual (or difference signal) whose RMS is below this fraction of the TSA's is
+arithmetic noise (a noise-free simulation of a healthy gear): its shape indicators are not
+defined (:func:`degenerate`)."""
+
+
+def degenerate(part: ArrayLike, tsa: ArrayLike, ratio: float = DEGENERATE_RATIO) -> bool:
+    """
+    Whether ``part`` (a residual or difference signal of ``tsa``) is too small to have a shape.
+
+    True when ``rms(part) < ratio * rms(tsa)`` (or the TSA is constant).  Kurtosis, crest
+    factor, FM4, M6A, M8A and NA4 of such a signal measure the rounding of the arithmetic,
+    not the gear: they are reported as not defined (``nan``).
+    """
+    ref = rms(tsa)
+    return not (ref > 0.0 and rms(part) >= ratio * ref)
+
+
+@dataclass(frozen=True)
+class TSAIndicators:
+    """
+    The indicators of one TSA (:func:`tsa_indicators`).
+
+    ``values``: ``fm0``, ``fm4``, ``m6a``, ``m8a``, ``na4`` (``nan`` without a history),
+    ``energy_ratio``, ``ser``, ``residual_rms``, ``residual_kurtosis``,
+    ``residual_crest_factor``; ``sidebands``: :func:`sideband_amplitudes` of ``harmonics``;
+    ``parts``: the :class:`TSAComponents`.
+    """
+
+    values: dict[str, float]
+    sidebands: FloatArray
+    parts: TSAComponents
+
+
+def tsa_indicators(tsa: ArrayLike, teeth: int, harmonics: Sequence[int] = (1,),
+                   n_sidebands: int = 6, ser_harmonic: int = 1, n_shaft_orders: int = 2,
+                   na4: NA4History | None = None) -> TSAIndicators:
+    """
+    Every TSA-based indicator of one average, as the monitor and ``gear-vib indicators`` give them.
+
+    :func:`decompose_tsa` (classical residual; difference = residual minus the first-order
+    sidebands), then FM0, FM4, M6A, M8A, NA4 (``na4``: the run history, updated), energy
+    ratio, residual RMS / kurtosis / crest factor and the Sideband Energy Ratio of mesh
+    harmonic ``ser_harmonic`` with ``min(n_sidebands, 6)`` sidebands a side.  Shape
+    indicators of a :func:`degenerate` residual or difference signal are ``nan`` (and a
+    degenerate residual does not enter NA4's history).
+    """
+    parts = decompose_tsa(tsa, teeth, n_shaft_orders)
+    res_bad = degenerate(parts.residual, parts.tsa)
+    diff_bad = degenerate(parts.difference, parts.tsa)
+    n_ser = min(int(n_sidebands), 6)
+    if ser_harmonic < 1 or ser_harmonic * teeth + n_ser >= parts.amplitudes.size:
+        raise ValueError(f'ser_harmonic {ser_harmonic}: its sidebands are beyond the TSA')
+    values = {
+        'fm0': fm0(parts.tsa, teeth),
+        'fm4': _NAN if diff_bad else fm4(parts.difference),
+        'm6a': _NAN if diff_bad else m6a(parts.difference),
+        'm8a': _NAN if diff_bad else m8a(parts.difference),
+        'na4': _NAN if (res_bad or na4 is None) else na4.update(parts.residual),
+        'energy_ratio': energy_ratio(parts.difference, parts.regular),
+        'ser': (tsa_sideband_energy_ratio(parts.amplitudes, teeth, ser_harmonic, n_ser)
+                if n_ser >= 1 else _NAN),
+        'residual_rms': rms(parts.residual),
+        'residual_kurtosis': _NAN if res_bad else kurtosis(parts.residual),
+        'residual_crest_factor': _NAN if res_bad else crest_factor(parts.residual),
+    }
+    sb = sideband_amplitudes(parts.amplitudes, teeth, harmonics, n_sidebands)
+    return TSAIndicators(values, sb, parts)
 
 
 def method2_residual(cracked: ArrayLike, healthy: ArrayLike) -> FloatArray:
@@ -1140,6 +1242,8 @@ class PipelineConfig:
     n_shaft_orders: int = 2
     line_window: str = 'hft90d'
     retune_bins: float = 0.5
+    ser_harmonic: int = 1
+    tsa_angle: str = 'once_per_rev'
 
     def __post_init__(self) -> None:
         checks = (
@@ -1154,6 +1258,8 @@ class PipelineConfig:
             ('n_shaft_orders', self.n_shaft_orders >= 0),
             ('line_window', self.line_window in _LOBE_BINS),
             ('retune_bins', self.retune_bins >= 0),
+            ('ser_harmonic', self.ser_harmonic >= 1),
+            ('tsa_angle', self.tsa_angle in TSA_ANGLES),
         )
         for name, ok in checks:
             if not ok:
@@ -1235,7 +1341,7 @@ class IndicatorPipeline:
         self.config = config or PipelineConfig()
         c = self.config
         self._roll = RollingMoments(c.rolling_blocks)
-        self._tsa = RollingTSA(c.points_per_rev, c.window_revs)
+        self._tsa = RollingTSA(c.points_per_rev, c.window_revs, angle=c.tsa_angle)
         self._na4 = NA4History()
         self._win = np.zeros(0)
         self._awin = np.zeros(0)
@@ -1305,20 +1411,7 @@ class IndicatorPipeline:
 
     def _update_tsa(self) -> None:
         c = self.config
-        tsa = self._tsa.tsa()
-        parts = decompose_tsa(tsa.signal, c.teeth, c.n_shaft_orders)
-        n_ser = min(c.n_sidebands, 6)
-        self._last_tsa = {
-            'fm0': fm0(parts.tsa, c.teeth),
-            'fm4': fm4(parts.difference),
-            'm6a': m6a(parts.difference),
-            'm8a': m8a(parts.difference),
-            'na4': self._na4.update(parts.residual),
-            'energy_ratio': energy_ratio(parts.difference, parts.regular),
-            'ser': (tsa_sideband_energy_ratio(parts.amplitudes, c.teeth, c.harmonics[0], n_ser)
-                    if n_ser >= 1 else _NAN),
-            'residual_rms': rms(parts.residual),
-            'residual_kurtosis': kurtosis(parts.residual),
-        }
-        self._last_sidebands = sideband_amplitudes(parts.amplitudes, c.teeth, c.harmonics,
-                                                   c.n_sidebands)
+        got = tsa_indicators(self._tsa.tsa().signal, c.teeth, c.harmonics, c.n_sidebands,
+                             c.ser_harmonic, c.n_shaft_orders, self._na4)
+        self._last_tsa = {k: got.values[k] for k in _TSA_KEYS}
+        self._last_sidebands = got.sidebands

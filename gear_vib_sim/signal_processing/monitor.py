@@ -65,10 +65,9 @@ from typing import Any, Sequence
 import numpy as np
 
 from . import stream as layout
+from .indicators import TWO_PI
 from .alarms import AlarmBank, IndicatorAlarm, Level, Transition
-from .indicators import (crest_factor, decompose_tsa, fm0, fm4, kurtosis, Moments,
-                         NA4History, rms, RollingTSA, sideband_amplitudes,
-                         sideband_energy_ratio)
+from .indicators import Moments, NA4History, RollingTSA, tsa_indicators
 from .monitor_config import indicator_names, indicator_unit, MonitorConfig
 
 __all__ = ['BAD_INPUT', 'Frame', 'WindowEngine', 'Verdict', 'InputChecker', 'CheckStatus',
@@ -120,7 +119,7 @@ class WindowEngine:
         self.config = config
         c = config
         self._names = indicator_names(c.harmonics)
-        self._tsa = RollingTSA(c.points_per_rev, c.window_revs)
+        self._tsa = RollingTSA(c.points_per_rev, c.window_revs, angle=c.tsa_angle)
         self._na4 = NA4History()
         self.total_revs = 0
         self.reset_windows()
@@ -188,7 +187,11 @@ class WindowEngine:
         w = (a[-1] - a[0]) / (t[-1] - t[0])              # rad/s
         dt = (t[-1] - t[0]) / (a.size - 1)               # s per sample
         need_end = tsa.last_rev + 1 + max(self.config.update_revs - self._since, 1)
-        return max(0.0, (2.0 * math.pi * need_end - a[-1]) / w + (tsa.margin + 1) * dt)
+        angle, samples = tsa.ready_at(need_end)
+        k = math.ceil((angle - a[-1]) / (w * dt) - 1e-9)     # first sample at the angle
+        # the needed sample is the (k + samples)-th from now; half a period less, so that
+        # the float64 rounding of ROS times in dt cannot move it into the next block
+        return max(0.0, (k + samples - 0.5) * dt)
 
     def _due(self, a: np.ndarray) -> bool:
         """
@@ -201,7 +204,12 @@ class WindowEngine:
         if not tsa.full or tsa.last_rev is None:
             return True
         need_end = tsa.last_rev + 1 + max(self.config.update_revs - self._since, 1)
-        return bool(a[max(a.size - 1 - tsa.margin, 0)] >= 2.0 * math.pi * need_end)
+        angle, samples = tsa.ready_at(need_end)
+        if samples < 0:
+            step = a[-1] - a[-2] if a.size > 1 else 0.0
+            return bool(a[-1] + step >= angle - 1e-9 * TWO_PI) and bool(
+                a[max(a.size - 1 - tsa.margin, 0)] >= angle - TWO_PI)
+        return bool(a[max(a.size - 1 - samples, 0)] >= angle)
 
     def _trim(self) -> None:
         """Drop the raw blocks that no later window can reach."""
@@ -236,15 +244,11 @@ class WindowEngine:
             'rms': r, 'kurtosis': m.kurtosis,
             'crest_factor': float(np.max(np.abs(xw))) / r if r > 0.0 else math.nan,
         }
-        parts = decompose_tsa(self._tsa.tsa().signal, c.teeth, c.n_shaft_orders)
-        sb = sideband_amplitudes(parts.amplitudes, c.teeth, c.harmonics, c.n_sidebands)
+        got = tsa_indicators(self._tsa.tsa().signal, c.teeth, c.harmonics, c.n_sidebands,
+                             c.ser_harmonic, c.n_shaft_orders, self._na4)
+        sb = got.sidebands
         n = c.n_sidebands
-        values.update(
-            residual_rms=rms(parts.residual), residual_kurtosis=kurtosis(parts.residual),
-            residual_crest_factor=crest_factor(parts.residual),
-            fm0=fm0(parts.tsa, c.teeth), fm4=fm4(parts.difference),
-            na4=self._na4.update(parts.residual),
-            ser=sideband_energy_ratio(sb[0], min(n, 6)))
+        values.update(got.values)
         for h, row in zip(c.harmonics, sb):
             values[f'sideband_h{h}'] = float(row[:n].sum() + row[n + 1:].sum())
         values = {k: float(values[k]) for k in self._names}

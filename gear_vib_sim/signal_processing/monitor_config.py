@@ -62,8 +62,15 @@ _MONITOR = [
     _s('points_per_rev', 2048, '1', 'Points per revolution of the TSA (at least twice the '
        'highest shaft order of interest).', 64, 65536, group='monitor'),
     _s('harmonics', [1, 2, 3, 4], '-', 'Mesh harmonics h whose sidebands h Z +/- k are '
-       'measured (integers >= 1, highest below points_per_rev / 2 / Z); the Sideband Energy '
-       'Ratio uses the first.', group='monitor'),
+       'measured (integers >= 1, highest below points_per_rev / 2 / Z).', group='monitor'),
+    _s('ser_harmonic', 1, '1', 'Mesh harmonic whose Sideband Energy Ratio is the ser '
+       'indicator (1: the mesh frequency, as Bently Nevada defines it; a higher harmonic '
+       'whose line stands above the noise can show a crack more clearly).', 1, 1000,
+       group='monitor'),
+    _s('tsa_angle', 'once_per_rev', '-', "Angle of the time-synchronous average: "
+       "'once_per_rev' (the shaft angle channel read once per revolution, as a tachometer "
+       "gives it: the classical TSA) or 'shaft' (the angle of every sample, which follows "
+       'the torsional vibration too).', group='monitor'),
     _s('n_sidebands', 6, '1', 'Sidebands k = 1..n on each side of every mesh harmonic '
        '(shaft orders of the watched shaft; SER uses min(n, 6)).', 1, 50, group='monitor'),
     _s('n_shaft_orders', 2, '1', 'Shaft orders 1..n counted as regular signal (removed from '
@@ -108,7 +115,7 @@ MONITOR_ALARM_GROUPS: dict[str, tuple[str, str, float, float, str]] = {
     'fm0': ('1', 'factor', 1.15, 1.3, 'FM0 of the TSA'),
     'fm4': ('1', 'factor', 1.5, 2.0, 'FM4 (kurtosis of the TSA difference signal)'),
     'na4': ('1', 'factor', 2.0, 4.0, 'NA4 of the TSA residual (run history)'),
-    'ser': ('1', 'factor', 1.5, 2.0, 'Sideband Energy Ratio of the first harmonic'),
+    'ser': ('1', 'factor', 1.5, 2.0, 'Sideband Energy Ratio of mesh harmonic ser_harmonic'),
     'sidebands': ('signal', 'factor', 2.0, 4.0, 'sum of the 2 n sideband amplitudes of each '
                   'mesh harmonic (one check per harmonic, sideband_h<h>)'),
 }
@@ -148,6 +155,7 @@ MONITOR_TABLE: dict[str, ParamSpec] = {n: SPECS[n] if n in SPECS else MONITOR_SP
 ALARM_MODES = ('disabled', 'absolute', 'factor', 'sigma')
 _CHOICES: dict[str, tuple[str, ...]] = {
     'watched_gear': ('pinion', 'gear'),
+    'tsa_angle': ('once_per_rev', 'shaft'),
     **{f'alarms.{g}.mode': ALARM_MODES for g in MONITOR_ALARM_GROUPS},
 }
 _ALARM_FIELDS = ('mode', 'warn', 'error', 'deadband_fraction', 'hold_s')
@@ -162,7 +170,7 @@ INDICATOR_INFO: dict[str, tuple[str, str]] = {
     'fm0': ('1', 'FM0: peak-to-peak of the TSA / sum of the mesh-harmonic amplitudes'),
     'fm4': ('1', 'FM4: kurtosis of the TSA difference signal'),
     'na4': ('1', 'NA4: m4 of the residual / (mean residual variance of the run)^2'),
-    'ser': ('1', 'Sideband Energy Ratio of the first harmonic'),
+    'ser': ('1', 'Sideband Energy Ratio of mesh harmonic ser_harmonic'),
 }
 """Indicators besides the per-harmonic ``sideband_h<h>``: (unit, description); unit
 'signal' is the watched channel's unit."""
@@ -246,6 +254,8 @@ class MonitorConfig:
     update_revs: int = 5
     points_per_rev: int = 2048
     harmonics: tuple[int, ...] = (1, 2, 3, 4)
+    ser_harmonic: int = 1
+    tsa_angle: str = 'once_per_rev'
     n_sidebands: int = 6
     n_shaft_orders: int = 2
     baseline_revs: int = 100
@@ -279,6 +289,7 @@ class MonitorConfig:
                   pinion_teeth=v['pinion_teeth'], gear_teeth=v['gear_teeth'],
                   window_revs=v['window_revs'], update_revs=v['update_revs'],
                   points_per_rev=v['points_per_rev'], harmonics=tuple(v['harmonics']),
+                  ser_harmonic=v['ser_harmonic'], tsa_angle=v['tsa_angle'],
                   n_sidebands=v['n_sidebands'], n_shaft_orders=v['n_shaft_orders'],
                   baseline_revs=v['baseline_revs'], stale_after_s=v['stale_after_s'],
                   diagnostics_period_s=v['diagnostics_period_s'],
@@ -315,6 +326,12 @@ class MonitorConfig:
                                  f'shaft order {top} (harmonic {max(self.harmonics)} + '
                                  f'{self.n_sidebands} sidebands) is not below the TSA '
                                  f'Nyquist order points_per_rev / 2 = {self.points_per_rev // 2}')
+        top = self.ser_harmonic * z + min(self.n_sidebands, 6)
+        if top >= self.points_per_rev // 2:
+            raise ParameterError(pick('ser_harmonic', 'points_per_rev', teeth_name),
+                                 f'the SER of harmonic {self.ser_harmonic} reaches shaft '
+                                 f'order {top}, not below the TSA Nyquist order '
+                                 f'points_per_rev / 2 = {self.points_per_rev // 2}')
         for name in indicator_names(self.harmonics):
             try:
                 self.threshold_spec(name)
@@ -352,7 +369,7 @@ class MonitorConfig:
         """Return what the windows, indicator set and baselines depend on (a change rebuilds)."""
         return (self.channel, self.watched_gear, self.teeth, self.window_revs,
                 self.update_revs, self.points_per_rev, self.harmonics, self.n_sidebands,
-                self.n_shaft_orders)
+                self.n_shaft_orders, self.ser_harmonic, self.tsa_angle)
 
     def threshold_spec(self, indicator: str) -> ThresholdSpec | None:
         """Return the alarm spec of an indicator, None when its group is 'disabled'."""
