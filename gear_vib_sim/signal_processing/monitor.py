@@ -188,7 +188,9 @@ class WindowEngine:
         dt = (t[-1] - t[0]) / (a.size - 1)               # s per sample
         need_end = tsa.last_rev + 1 + max(self.config.update_revs - self._since, 1)
         angle, samples = tsa.ready_at(need_end)
-        k = math.ceil((angle - a[-1]) / (w * dt) - 1e-9)     # first sample at the angle
+        step = w * dt                                    # rad per sample
+        # first sample at the angle (within the 1e-9 revolution the TSA allows)
+        k = math.ceil((angle - 1e-9 * TWO_PI - a[-1]) / step)
         # the needed sample is the (k + samples)-th from now; half a period less, so that
         # the float64 rounding of ROS times in dt cannot move it into the next block
         return max(0.0, (k + samples - 0.5) * dt)
