@@ -458,6 +458,8 @@ class Update:
 def _fmt(v: float | None) -> str:
     if v is None:
         return 'off'
+    if v != v:          # nan: an indicator of a degenerate residual, or no value yet
+        return 'not defined'
     return f'{v:.6g}'
 
 

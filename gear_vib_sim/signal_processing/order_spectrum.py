@@ -13,25 +13,30 @@
 # limitations under the License.
 
 """
-Band-limited time-synchronous average by a chirp-z transform (no resampling).
+Time-synchronous average by a chirp-z transform, at constant speed (an order-domain check).
 
-The TSA of :mod:`gear_vib_sim.signal_processing.indicators` resamples the signal to an angle
-grid with a cubic spline; content near the Nyquist frequency (a gear's acceleration has
-plenty: the stiffness jumps) comes back as images between the mesh harmonics.  This module
-computes the same average in the order domain instead: over a record of whole revolutions at
-a nearly constant speed, the shaft-order coefficients
+Over a record of whole revolutions at a nearly constant speed, the shaft-order coefficients
 
     c_m = sum_n w_n x_n exp(-i m theta_n) / sum_n w_n,       m = 0 .. P/2,
 
 with theta_n fitted as a straight line in n (the shaft's mean speed over the record) are
-one chirp-z transform (scipy.signal.czt), O(N log N).  The weights w_n are a 4-term
-Blackman-Harris window over the record, so the record's ends leak nothing measurable
-(-92 dB side lobes) into neighbouring orders; orders above the sampling Nyquist are left
-out (they are aliases).  The TSA is then the inverse rFFT of c at P points per revolution:
-point j at angle 2 pi j / P, order m in bin m, as for :func:`indicators.tsa_from_angle`.
+one chirp-z transform (scipy.signal.czt), O(N log N); orders above the sampling Nyquist are
+left out (they are aliases).  The TSA is then the inverse rFFT of c at P points per
+revolution: point j at angle 2 pi j / P, order m in bin m, as for
+:func:`indicators.tsa_from_angle`.
 
-Use it when the speed varies by less than ``max_speed_variation`` over the record
-(checked); otherwise use the spline TSA, which follows any speed profile.
+This is an independent computation of the same average as the band-limited
+:func:`indicators.tsa_from_angle` (which the monitor and ``gear-vib indicators`` use and
+which follows any speed profile); the tests compare the two.  Weights ``w_n``:
+
+* ``'boxcar'`` (default): equal weights, the TSA of the literature.  Over whole
+  revolutions every shaft order other than m falls on a zero of the Dirichlet kernel: no
+  leakage between orders;
+* ``'blackmanharris'``: a 4-term Blackman-Harris window over the record.  Its side lobes
+  are -92 dB, but its main lobe is 8 bins of 1 / M orders wide: with M = 3 revolutions a
+  mesh line leaks into its +/-1 sidebands (read about 9x too high on the simulated gear),
+  and the window halves the effective number of averages (noise RMS sqrt(2) above the
+  equal-weight TSA's: NA4 of a noisy record a few percent low).
 
 Pure module: no ROS import.
 """
@@ -41,7 +46,7 @@ import math
 
 import numpy as np
 from scipy.signal import czt
-from scipy.signal.windows import blackmanharris
+from scipy.signal.windows import blackmanharris, boxcar
 
 from .indicators import TSA
 
@@ -55,14 +60,18 @@ class SpeedVariationError(ValueError):
 
 
 def tsa_chirp_z(x, angle_rad, points_per_rev: int = 2048,
-                max_speed_variation: float = 0.002) -> TSA:
+                max_speed_variation: float = 0.002, weights: str = 'boxcar') -> TSA:
     """
     Band-limited TSA of the whole revolutions of a record (module docstring).
 
     ``angle_rad``: unwrapped shaft angle per sample.  Raises ValueError if the record
     holds less than one revolution, :class:`SpeedVariationError` if the angle departs
     from a straight line by more than ``max_speed_variation`` of a revolution.
+    ``weights``: ``'boxcar'`` or ``'blackmanharris'`` (module docstring).
     """
+    windows = {'boxcar': boxcar, 'blackmanharris': blackmanharris}
+    if weights not in windows:
+        raise ValueError(f"weights must be 'boxcar' or 'blackmanharris', got {weights!r}")
     xs = np.asarray(x, dtype=float).ravel()
     a = np.asarray(angle_rad, dtype=float).ravel()
     if xs.size != a.size or xs.size < 8:
@@ -82,7 +91,7 @@ def tsa_chirp_z(x, angle_rad, points_per_rev: int = 2048,
     if misfit > max_speed_variation:
         raise SpeedVariationError(f'the angle departs from constant speed by {misfit:.2e} '
                                   'revolutions over the record')
-    w = blackmanharris(seg.size, sym=False)
+    w = windows[weights](seg.size, sym=False)
     n_orders = points_per_rev // 2 + 1
     nyquist_order = math.pi / slope
     coeffs = czt(w * seg, m=n_orders, w=np.exp(-1j * slope)) / w.sum()
