@@ -546,3 +546,78 @@ def test_pipeline_produces_every_indicator_and_sees_the_impulse():
     assert results['cracked']['fm4'] > 2 * results['healthy']['fm4']
     assert results['cracked']['line_ser'] > results['healthy']['line_ser']
     assert results['cracked']['ser'] > results['healthy']['ser']
+
+
+# -- the band-limited TSA on known order content ------------------------------------------
+KNOWN = {30: 1.0, 60: 0.6, 90: 0.3, 120: 0.2, 29: 0.01, 31: 0.007}   # mesh + one sideband pair
+
+
+def _known_signal(rpm_start: float, rpm_end: float, seconds: float = 2.0):
+    """Mesh harmonics and one sideband pair, speed ramped linearly (angle exact)."""
+    t = np.arange(int(seconds * FS)) / FS
+    w0 = 2 * np.pi * rpm_start / 60
+    alpha = 2 * np.pi * (rpm_end - rpm_start) / 60 / seconds
+    theta = 0.4 + w0 * t + 0.5 * alpha * t * t
+    return sum(a * np.cos(m * theta + 0.3 * m) for m, a in KNOWN.items()), theta
+
+
+@pytest.mark.parametrize('angle', ['once_per_rev', 'shaft'])
+@pytest.mark.parametrize('rpm', [(2000.0, 2000.0), (1500.0, 2500.0), (2600.0, 1700.0)])
+def test_the_tsa_recovers_known_orders_and_adds_nothing_at_hz_plus_minus_2(angle, rpm):
+    """
+    Constant speed and run-ups: every amplitude to 1e-3, nothing at hZ +/- 2 or elsewhere.
+
+    Ramps of 500 and 450 rpm/s over 2 s.
+    """
+    x, theta = _known_signal(*rpm)
+    tsa = ind.tsa_from_angle(x, theta, 2048, angle=angle)
+    assert tsa.n_revs >= 55
+    amp = ind.order_amplitudes(tsa.signal)
+    for m, a in KNOWN.items():
+        assert amp[m] == pytest.approx(a, rel=1e-3), m
+    # "nothing": below 1e-5 of the largest line (-100 dB) at hZ +/- 2, 3e-5 elsewhere
+    for h in (1, 2, 3, 4):
+        assert amp[30 * h - 2] < 1e-5 and amp[30 * h + 2] < 1e-5
+    assert np.delete(amp, list(KNOWN)).max() < 3e-5
+
+
+def test_the_spline_tsa_puts_images_at_hz_plus_minus_2():
+    """The interpolating spline (method='cubic') fails the test above: this test can fail."""
+    x, theta = _known_signal(2000.0, 2000.0)
+    x = x + 0.5 * np.cos(420 * theta)         # content at 14 kHz, whose images fold back
+    amp = ind.order_amplitudes(ind.tsa_from_angle(x, theta, 2048, method='cubic',
+                                                  angle='shaft').signal)
+    bl = ind.order_amplitudes(ind.tsa_from_angle(x, theta, 2048).signal)
+    # 420 -> 1536 - 420 = 1116 -> 2048 - 1116 = 932, and 1536 + 420 - 2048 = -92 -> 92 = 90 + 2
+    assert amp[92] > 1e-4 and bl[92] < 1e-6
+
+
+def test_a_degenerate_residual_has_no_shape_indicators():
+    """Pure mesh harmonics: residual ~ 1e-16 of the TSA, its kurtosis & co. not defined."""
+    P = 2048
+    j = np.arange(P) * 2 * np.pi / P
+    tsa = 3.0 * np.cos(30 * j) + np.cos(60 * j + 1.0) + 0.2 * np.cos(j)
+    got = ind.tsa_indicators(tsa, 30, [1, 2], 6, ser_harmonic=2, na4=ind.NA4History())
+    v = got.values
+    assert v['residual_rms'] < 1e-12
+    for k in ('residual_kurtosis', 'residual_crest_factor', 'fm4', 'm6a', 'm8a', 'na4'):
+        assert math.isnan(v[k]), k
+    assert v['fm0'] == pytest.approx(np.ptp(tsa) / 4.0)
+    # a residual above the guard keeps its indicators
+    noisy = tsa + 1e-4 * np.random.default_rng(1).standard_normal(P)
+    w = ind.tsa_indicators(noisy, 30, [1, 2], 6, na4=ind.NA4History()).values
+    assert 2.5 < w['fm4'] < 3.5 and 2.5 < w['residual_kurtosis'] < 3.5 and w['na4'] > 0
+    assert ind.degenerate(noisy - tsa, tsa) is False and ind.degenerate(tsa * 1e-7, tsa)
+
+
+def test_ser_of_a_chosen_harmonic():
+    P = 2048
+    j = np.arange(P) * 2 * np.pi / P
+    tsa = (np.cos(30 * j) + 0.1 * np.cos(29 * j) + 4.0 * np.cos(90 * j) + 0.2 * np.cos(92 * j)
+           + 0.2 * np.cos(87 * j))
+    assert ind.tsa_indicators(tsa, 30, ser_harmonic=1).values['ser'] == pytest.approx(0.1)
+    assert ind.tsa_indicators(tsa, 30, ser_harmonic=3).values['ser'] == pytest.approx(0.1)
+    assert ind.tsa_indicators(tsa, 30, ser_harmonic=2).values['ser'] != \
+        ind.tsa_indicators(tsa, 30, ser_harmonic=2).values['ser']          # no line: nan
+    with pytest.raises(ValueError, match='ser_harmonic'):
+        ind.tsa_indicators(tsa, 30, ser_harmonic=40)

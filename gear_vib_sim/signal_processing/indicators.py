@@ -920,7 +920,8 @@ def tsa_indicators(tsa: ArrayLike, teeth: int, harmonics: Sequence[int] = (1,),
     ratio, residual RMS / kurtosis / crest factor and the Sideband Energy Ratio of mesh
     harmonic ``ser_harmonic`` with ``min(n_sidebands, 6)`` sidebands a side.  Shape
     indicators of a :func:`degenerate` residual or difference signal are ``nan`` (and a
-    degenerate residual does not enter NA4's history).
+    degenerate residual does not enter NA4's history); so is the SER of a mesh harmonic
+    whose line is below :data:`DEGENERATE_RATIO` of the TSA's RMS.
     """
     parts = decompose_tsa(tsa, teeth, n_shaft_orders)
     res_bad = degenerate(parts.residual, parts.tsa)
@@ -928,6 +929,8 @@ def tsa_indicators(tsa: ArrayLike, teeth: int, harmonics: Sequence[int] = (1,),
     n_ser = min(int(n_sidebands), 6)
     if ser_harmonic < 1 or ser_harmonic * teeth + n_ser >= parts.amplitudes.size:
         raise ValueError(f'ser_harmonic {ser_harmonic}: its sidebands are beyond the TSA')
+    ser_bad = not (parts.amplitudes[ser_harmonic * teeth]
+                   >= DEGENERATE_RATIO * rms(parts.tsa) > 0.0)
     values = {
         'fm0': fm0(parts.tsa, teeth),
         'fm4': _NAN if diff_bad else fm4(parts.difference),
@@ -936,7 +939,7 @@ def tsa_indicators(tsa: ArrayLike, teeth: int, harmonics: Sequence[int] = (1,),
         'na4': _NAN if (res_bad or na4 is None) else na4.update(parts.residual),
         'energy_ratio': energy_ratio(parts.difference, parts.regular),
         'ser': (tsa_sideband_energy_ratio(parts.amplitudes, teeth, ser_harmonic, n_ser)
-                if n_ser >= 1 else _NAN),
+                if n_ser >= 1 and not ser_bad else _NAN),
         'residual_rms': rms(parts.residual),
         'residual_kurtosis': _NAN if res_bad else kurtosis(parts.residual),
         'residual_crest_factor': _NAN if res_bad else crest_factor(parts.residual),
