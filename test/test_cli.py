@@ -111,8 +111,8 @@ def test_bad_parameter_exits_2_with_its_name(arg, name):
 
 def test_simulate_writes_every_channel_and_indicators_reads_it(tmp_path):
     healthy, cracked = tmp_path / 'h.npz', tmp_path / 'c.npz'
-    gear_vib('simulate', '--duration', '0.3', '--out', str(healthy), '--quiet')
-    gear_vib('simulate', '--duration', '0.3', '--out', str(cracked), '--quiet',
+    gear_vib('simulate', '--duration', '0.4', '--out', str(healthy), '--quiet')
+    gear_vib('simulate', '--duration', '0.4', '--out', str(cracked), '--quiet',
              '-p', 'crack_depth_m:=1.2e-3', '-p', 'crack_depth_end_m:=1.2e-3',
              '-p', 'crack_length_m:=0.02')
     import numpy as np
@@ -120,7 +120,7 @@ def test_simulate_writes_every_channel_and_indicators_reads_it(tmp_path):
     with np.load(healthy) as data:
         assert set(CHANNELS) <= set(data.files)
         assert float(data['sample_rate_hz']) == 51200.0
-        assert data['time_s'].size == round(0.3 * 51200)
+        assert data['time_s'].size == round(0.4 * 51200)
         params = json.loads(str(data['params_json']))
         units = json.loads(str(data['units_json']))
     assert params['crack_depth_m'] == 0.0 and units['pinion_y_accel'] == 'm/s^2'
@@ -139,6 +139,30 @@ def test_simulate_writes_every_channel_and_indicators_reads_it(tmp_path):
     assert c['method2_residual']['rms'] > 0 and 'method2_residual' not in h
     text = gear_vib('indicators', str(cracked), '--channel', 'pinion_y_disp').stdout
     assert 'pinion_y_disp [m]' in text and 'FM4' in text
+
+
+def test_indicators_json_says_null_for_what_is_not_defined(tmp_path):
+    """Pure mesh harmonics: the residual is degenerate; --json is valid JSON with nulls."""
+    import numpy as np
+    from gear_vib_sim.apps.recording import save_recording
+    fs, n = 51200.0, 51200 // 2
+    t = np.arange(n) / fs
+    angle = 2 * np.pi * 2000 / 60 * t + 0.1
+    x = 3.0 * np.cos(30 * angle) + np.cos(60 * angle + 1.0)
+    path = tmp_path / 'mesh.npz'
+    save_recording(path, {'time_s': t, 'pinion_angle': angle, 'pinion_y_accel': x}, fs,
+                   {'time_s': 's', 'pinion_angle': 'rad', 'pinion_y_accel': 'm/s^2'},
+                   {'pinion_teeth': 30, 'pinion_speed_rpm': 2000.0})
+    out = gear_vib('indicators', str(path), '--json', '--ser-harmonic', '2').stdout
+    assert 'NaN' not in out
+    r = json.loads(out)
+    assert r['fm4'] is None and r['tsa_residual']['kurtosis'] is None and r['m6a'] is None
+    assert r['fm0'] > 0 and r['ser'] < 1e-6 and r['ser_harmonic'] == 2
+    # revolutions 2 .. 14 of 0.1 rad .. 16.7 revolutions: each needs the crossings before
+    # and after it inside the record (rev 1 that of 0 rad, rev 15 that of 16 revolutions)
+    assert r['revolutions_averaged'] == 13 and r['first_revolution'] == 2
+    text = gear_vib('indicators', str(path)).stdout
+    assert 'FM4 not defined' in text and 'TSA over 13 revolutions' in text
 
 
 def test_indicators_rejects_a_file_that_is_not_a_recording(tmp_path):

@@ -485,7 +485,7 @@ def test_hold_time_at_its_boundary():
     """
     c = only('rms', warn=1.0, error=5.0, hold=0.285, window_revs=1, update_revs=1)
     mon = Monitor(c, 0.0)
-    _, msgs = _per_rev_stream([0.5] * 5 + [1.02] * 10 + [0.5] * 5 + [1.02] * 11 + [0.5])
+    _, msgs = _per_rev_stream([0.5] * 5 + [1.02] * 10 + [0.5] * 5 + [1.02] * 11 + [0.5] * 2)
     out = []
     for i, m in enumerate(msgs):
         u = mon.on_message(*m, 0, 0)
@@ -493,8 +493,9 @@ def test_hold_time_at_its_boundary():
     raised = [(i, tr) for i, tr in out if tr.to_level == Level.WARN]
     assert len(raised) == 1, out
     i, tr = raised[0]
-    # the frame of revolution r comes with the message after it (16-sample margin)
-    assert i == 5 + 10 + 5 + 11
+    # the frame of revolution r comes with the message two after it (the once-per-revolution
+    # TSA needs the crossing at the end of the next revolution, inside the samples)
+    assert i == 5 + 10 + 5 + 11 + 1
     assert tr.reason == 'raise' and tr.limit == 1.0 and tr.value == pytest.approx(1.02)
     first_above = T0 + (5 + 10 + 5 + 1) * 60 / RPM
     assert tr.t - first_above == pytest.approx(10 * 60 / RPM, abs=1e-6)
@@ -509,7 +510,7 @@ def test_hysteresis_at_its_boundary():
     c = only('rms', warn=1.0, error=5.0, deadband=0.1, hold=0.0, window_revs=1,
              update_revs=1)
     mon = Monitor(c, 0.0)
-    seq = [0.5, 0.5, 0.99, 1.01, 0.99, 0.91, 0.95, 0.91, 0.89, 0.95, 0.99, 1.01, 0.5]
+    seq = [0.5, 0.5, 0.99, 1.01, 0.99, 0.91, 0.95, 0.91, 0.89, 0.95, 0.99, 1.01, 0.5, 0.5]
     _, msgs = _per_rev_stream(seq)
     levels, trs = [], []
     for m in msgs:
@@ -786,3 +787,95 @@ def test_a_clean_batch_is_checked_as_one(monkeypatch):
         u = mon.on_messages([s.next() for _ in range(5)], 0.0, 0.0)
         assert not u.bad
     assert mon.updates > n and mon.checker.samples_per_message == 1024
+
+
+# -- the monitor's TSA against the CLI's analysis of the same samples ---------------------
+@pytest.fixture(scope='module')
+def simulated():
+    """0.8 s of the simulator (after 0.2 s of start-up) for three crack states."""
+    from gear_vib_sim.physics.simulator import Simulator
+    cases = {'healthy': {}, 'partial': {'crack_depth_m': 1.5e-3, 'crack_length_m': 0.01},
+             'through': {'crack_depth_m': 1.5e-3, 'crack_length_m': 0.02,
+                         'crack_depth_end_m': 1.5e-3}}
+    out = {}
+    for name, p in cases.items():
+        sim = Simulator(p, channels=['time_s', 'pinion_angle', 'pinion_y_accel'])
+        sim.step(int(0.2 * FS))
+        out[name] = sim.step(int(0.8 * FS))
+    return out
+
+
+def _monitor_frames(block, noise, **params):
+    x = block['pinion_y_accel']
+    if noise:
+        x = x + np.random.default_rng(7).normal(0.0, noise, x.size)
+    rows = np.column_stack([T0 + block['time_s'], block['pinion_angle'], x])
+    mon = Monitor(config(**params), 0.0)
+    frames, _ = feed(mon, [message(rows[i:i + 1024]) for i in range(0, rows.shape[0], 1024)])
+    return frames, x
+
+
+def _report(block, x, end_rev, **kw):
+    from gear_vib_sim.apps.recording import Recording
+    from gear_vib_sim.apps.report import indicator_report
+    rec = Recording({'time_s': block['time_s'], 'pinion_angle': block['pinion_angle'],
+                     'pinion_y_accel': x}, FS, {'pinion_y_accel': 'm/s^2'},
+                    {'pinion_teeth': 30, 'pinion_speed_rpm': RPM})
+    return indicator_report(rec, harmonics=[1, 2, 3, 4], n_sidebands=6,
+                            revs=(end_rev - 10, end_rev), **kw)
+
+
+@pytest.mark.parametrize('case', ['healthy', 'partial', 'through'])
+@pytest.mark.parametrize('noise', [0.0, 20.0])
+def test_the_monitor_and_gear_vib_indicators_agree_on_the_same_window(simulated, case, noise):
+    """
+    Same samples, same revolutions: SER, sidebands, FM0, FM4, residual agree to 1e-6.
+
+    The noise-free healthy residual is at the TSA's floor: FM4 and the residual kurtosis
+    are not defined in both.
+    """
+    frames, x = _monitor_frames(simulated[case], noise, ser_harmonic=12)
+    assert len(frames) >= 2
+    for f in frames:
+        r = _report(simulated[case], x, f.end_rev, ser_harmonic=12)
+        assert r['revolutions_averaged'] == 10 and r['first_revolution'] == f.end_rev - 10
+        v = f.values
+        for key, got in (('ser', r['ser']), ('fm0', r['fm0']), ('fm4', r['fm4']),
+                         ('residual_rms', r['tsa_residual']['rms']),
+                         ('residual_kurtosis', r['tsa_residual']['kurtosis'])):
+            if got is None:           # not defined (a degenerate residual): nan in the core
+                assert math.isnan(v[key]), key
+            else:
+                assert v[key] == pytest.approx(got, rel=1e-6), key
+        for h, line in enumerate(r['lines']):
+            want = [sb['amplitude'] for sb in line['sidebands']]
+            sb = np.delete(f.sidebands[h], 6)
+            np.testing.assert_allclose(sb, want, rtol=1e-6, atol=1e-9 * line['mesh_amplitude'])
+            assert f.sidebands[h][6] == pytest.approx(line['mesh_amplitude'], rel=1e-6)
+
+
+def test_the_healthy_noise_free_stream_has_no_sideband_artefacts(simulated):
+    """
+    Regression: the rolling spline TSA read SER 0.51 on this stream (images at hZ +/- 2).
+
+    Band-limited: SER of the first harmonic below 1e-2, sidebands at hZ +/- 2 (h = 1..4) more
+    than 100 dB below the largest of these mesh lines (the spline: 55 dB), and a
+    through-width crack raises SER by more than 30x.
+    """
+    healthy, _ = _monitor_frames(simulated['healthy'], 0.0)
+    cracked, _ = _monitor_frames(simulated['through'], 0.0)
+    for f in healthy:
+        assert f.values['ser'] < 1e-2
+        sb = f.sidebands
+        assert max(sb[:, 4].max(), sb[:, 8].max()) < 1e-5 * sb[:, 6].max()
+    assert min(f.values['ser'] for f in cracked) > 30 * max(f.values['ser'] for f in healthy)
+
+
+def test_a_high_mesh_harmonic_shows_the_crack_through_measurement_noise(simulated):
+    """With 20 m/s^2 of noise, SER on h1 is noise; on h12 (order 360) the crack stands out."""
+    h1 = [_monitor_frames(simulated[c], 20.0)[0][-1].values['ser'] for c in ('healthy',
+                                                                            'through')]
+    h12 = [_monitor_frames(simulated[c], 20.0, ser_harmonic=12)[0][-1].values['ser']
+           for c in ('healthy', 'partial', 'through')]
+    assert h1[1] < 3 * h1[0]
+    assert h12[1] > 20 * h12[0] and h12[2] > 100 * h12[0]

@@ -419,11 +419,7 @@ def interpolate_band_limited(x: ArrayLike, pos: ArrayLike) -> FloatArray:
 
 
 def _crossings(a: FloatArray, ks: NDArray) -> FloatArray:
-    """
-    Fractional sample positions where the angle crosses ``2 pi k`` (linear inversion).
-
-    Linear extrapolation beyond the ends (:func:`_rev_range` allows one sample interval).
-    """
+    """Fractional sample positions where the angle crosses ``2 pi k`` (linear inversion)."""
     return _lerp(a, np.arange(a.size, dtype=float), TWO_PI * np.asarray(ks, dtype=float))
 
 
@@ -535,10 +531,10 @@ def _rev_range(a: FloatArray, margin: int, angle: str) -> tuple[int, int]:
         return 0, 0
     r_first = math.ceil(a[margin] / TWO_PI - 1e-9)
     r_end = math.floor(a[n - 1 - margin] / TWO_PI + 1e-9)
-    if angle == 'once_per_rev':      # crossings at most one sample interval outside
-        if TWO_PI * (r_first - 1) < a[0] - (a[1] - a[0]):
+    if angle == 'once_per_rev':      # the crossings inside the samples (not extrapolated:
+        if TWO_PI * (r_first - 1) < a[0]:      # that would depend on where a block ends)
             r_first += 1
-        r_end = min(r_end, math.floor((a[-1] + (a[-1] - a[-2])) / TWO_PI + 1e-9) - 1)
+        r_end = min(r_end, math.floor(a[-1] / TWO_PI + 1e-9) - 1)
     return r_first, r_end
 
 
@@ -720,11 +716,10 @@ class RollingTSA:
         When revolutions up to ``end_rev - 1`` can be resampled: ``(angle, samples)``.
 
         They are, once a block's angle at ``samples`` samples before its last sample
-        reaches ``angle`` (``samples`` may be -1: one sample interval beyond the last, as
-        :func:`_rev_range` extrapolates a crossing).
+        reaches ``angle``.
         """
         if self.lookahead_revs:
-            return TWO_PI * (end_rev + self.lookahead_revs), -1
+            return TWO_PI * (end_rev + self.lookahead_revs), 0
         return TWO_PI * end_rev, self.margin
 
     def push(self, x: ArrayLike, angle_rad: ArrayLike) -> int:
@@ -875,10 +870,12 @@ def decompose_tsa(tsa: ArrayLike, teeth: int, n_shaft_orders: int = 2,
     return TSAComponents(s.copy(), regular, residual, difference, amp, teeth)
 
 
-DEGENERATE_RATIO = 1e-6
-"""A residual (or difference signal) whose RMS is below this fraction of the TSA's is
-arithmetic noise (a noise-free simulation of a healthy gear): its shape indicators are not
-defined (:func:`degenerate`)."""
+DEGENERATE_RATIO = 1e-5
+"""A residual (or difference signal) whose RMS is below this fraction of the TSA's (-100 dB)
+is the floor of the arithmetic, not a signal: its shape indicators are not defined
+(:func:`degenerate`).  The band-limited TSA's floor is about 2e-6 of its RMS (the
+anti-imaging filter's 100 dB stop band: pure mesh harmonics give a residual of 1.8e-6, the
+noise-free simulation of the healthy gear 2.8e-6)."""
 
 
 def degenerate(part: ArrayLike, tsa: ArrayLike, ratio: float = DEGENERATE_RATIO) -> bool:

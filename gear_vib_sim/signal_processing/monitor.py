@@ -207,11 +207,7 @@ class WindowEngine:
             return True
         need_end = tsa.last_rev + 1 + max(self.config.update_revs - self._since, 1)
         angle, samples = tsa.ready_at(need_end)
-        if samples < 0:
-            step = a[-1] - a[-2] if a.size > 1 else 0.0
-            return bool(a[-1] + step >= angle - 1e-9 * TWO_PI) and bool(
-                a[max(a.size - 1 - tsa.margin, 0)] >= angle - TWO_PI)
-        return bool(a[max(a.size - 1 - samples, 0)] >= angle)
+        return bool(a[max(a.size - 1 - samples, 0)] >= angle - 1e-9 * TWO_PI)
 
     def _trim(self) -> None:
         """Drop the raw blocks that no later window can reach."""
