@@ -873,8 +873,8 @@ def test_the_healthy_noise_free_stream_has_no_sideband_artefacts(simulated):
 
 def test_a_high_mesh_harmonic_shows_the_crack_through_measurement_noise(simulated):
     """With 20 m/s^2 of noise, SER on h1 is noise; on h12 (order 360) the crack stands out."""
-    h1 = [_monitor_frames(simulated[c], 20.0)[0][-1].values['ser'] for c in ('healthy',
-                                                                            'through')]
+    h1 = [_monitor_frames(simulated[c], 20.0)[0][-1].values['ser']
+          for c in ('healthy', 'through')]
     h12 = [_monitor_frames(simulated[c], 20.0, ser_harmonic=12)[0][-1].values['ser']
            for c in ('healthy', 'partial', 'through')]
     assert h1[1] < 3 * h1[0]

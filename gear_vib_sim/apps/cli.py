@@ -206,7 +206,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _num(value: float | None, fmt: str) -> str:
-    """A number, or 'not defined' for None (a degenerate residual)."""
+    """Format a number, or say 'not defined' for None (a degenerate residual)."""
     return 'not defined' if value is None else format(value, fmt)
 
 

@@ -376,7 +376,7 @@ _FIR_STOP = 0.6         # cut-off is 0.4 fs); stop band from 0.6 fs: images of <
 def anti_imaging_fir(up: int = _UP, atten_db: float = _FIR_ATTEN_DB,
                      pass_edge: float = _FIR_PASS, stop_edge: float = _FIR_STOP) -> FloatArray:
     """
-    Kaiser-window low-pass FIR that interpolates by ``up`` (for :func:`scipy.signal.resample_poly`).
+    Kaiser-window low-pass FIR interpolating by ``up`` (:func:`scipy.signal.resample_poly`).
 
     Pass band to ``pass_edge`` and stop band (``atten_db`` down) from ``stop_edge``, both as
     fractions of the input sample rate (Kaiser 1974; length and beta by
@@ -392,7 +392,7 @@ def anti_imaging_fir(up: int = _UP, atten_db: float = _FIR_ATTEN_DB,
 
 
 def band_limited_margin() -> int:
-    """Input samples needed beyond each end of the positions of :func:`interpolate_band_limited`."""
+    """Input samples needed beyond both ends of the positions of interpolate_band_limited."""
     return (anti_imaging_fir().size // 2) // _UP + 8
 
 
@@ -491,7 +491,7 @@ def _resample(x: FloatArray, a: FloatArray, r_first: int, r_end: int, points: in
         i1 = min(int(math.ceil(pos.max())) + m + 1, x.size)
         return interpolate_band_limited(x[i0:i1], pos - i0)
     if angle != 'shaft':
-        raise ValueError(f"method {method!r} interpolates the angle as sampled: use "
+        raise ValueError(f'method {method!r} interpolates the angle as sampled: use '
                          "angle='shaft' (or method='band_limited')")
     revs = np.arange(r_first, r_end, dtype=float).reshape(-1, 1)
     theta = (TWO_PI * revs + TWO_PI * np.arange(points) / points).ravel()

@@ -65,9 +65,8 @@ from typing import Any, Sequence
 import numpy as np
 
 from . import stream as layout
-from .indicators import TWO_PI
 from .alarms import AlarmBank, IndicatorAlarm, Level, Transition
-from .indicators import Moments, NA4History, RollingTSA, tsa_indicators
+from .indicators import Moments, NA4History, RollingTSA, tsa_indicators, TWO_PI
 from .monitor_config import indicator_names, indicator_unit, MonitorConfig
 
 __all__ = ['BAD_INPUT', 'Frame', 'WindowEngine', 'Verdict', 'InputChecker', 'CheckStatus',

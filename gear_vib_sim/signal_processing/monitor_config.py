@@ -67,7 +67,7 @@ _MONITOR = [
        'indicator (1: the mesh frequency, as Bently Nevada defines it; a higher harmonic '
        'whose line stands above the noise can show a crack more clearly).', 1, 1000,
        group='monitor'),
-    _s('tsa_angle', 'once_per_rev', '-', "Angle of the time-synchronous average: "
+    _s('tsa_angle', 'once_per_rev', '-', 'Angle of the time-synchronous average: '
        "'once_per_rev' (the shaft angle channel read once per revolution, as a tachometer "
        "gives it: the classical TSA) or 'shaft' (the angle of every sample, which follows "
        'the torsional vibration too).', group='monitor'),
