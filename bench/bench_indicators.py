@@ -20,7 +20,9 @@ of 1024 samples, rolling windows of 10 revolutions of the pinion at 2000 rpm = 3
 of 2048 points per revolution, 4 mesh harmonics with 6 sidebands a side) on a synthetic gear
 signal with a slowly varying speed, after one second of warm-up so that every window is
 full, and prints the CPU time (``time.process_time``: all threads of this process) for one
-second of signal and its ratio to real time, then the same for each part alone.
+second of signal and its ratio to real time, then the same for each part alone, with the
+band-limited TSA resampling side by side with the interpolating spline (``method='cubic'``)
+on the same blocks.
 
 Plain script: ``python bench/bench_indicators.py``.
 """
@@ -123,8 +125,10 @@ def main() -> None:
     lines = ind.LineAmplitudes(table, cfg.sample_rate_hz, cfg.window_samples)
     roll = ind.RollingMoments(cfg.rolling_blocks)
     tsa = ind.RollingTSA(cfg.points_per_rev, cfg.window_revs)
+    spline = ind.RollingTSA(cfg.points_per_rev, cfg.window_revs, method='cubic', angle='shaft')
     for xb, ab in blocks(x, theta, bs, 0, fs):
         tsa.push(xb, ab)
+        spline.push(xb, ab)
     sig = tsa.tsa().signal
     parts = {
         'block rms/kurtosis/crest': lambda: [
@@ -135,19 +139,27 @@ def main() -> None:
             lines.amplitudes(win) for _ in range(n_blocks)],
         'TSA resampling (RollingTSA.push)': lambda: [
             tsa.push(xb, ab) for xb, ab in blocks(x, theta, bs, fs, 2 * fs)],
+        'TSA resampling, interpolating spline': lambda: [
+            spline.push(xb, ab) for xb, ab in blocks(x, theta, bs, fs, 2 * fs)],
         'TSA indicators, one update': lambda: tsa_indicators(cfg, sig),
         'line matrix rebuild (new speed)': lambda: ind.LineAmplitudes(
             table * 1.001, cfg.sample_rate_hz, cfg.window_samples),
     }
+    medians = {}
     for name, fn in parts.items():
         times = []
         for _ in range(REPEATS):
             if name.startswith('TSA resampling'):
-                tsa.reset()
-                for xb, ab in blocks(x, theta, bs, 0, fs):
-                    tsa.push(xb, ab)
+                for r in (tsa, spline):
+                    r.reset()
+                    for xb, ab in blocks(x, theta, bs, 0, fs):
+                        r.push(xb, ab)
             times.append(cpu(fn))
-        print(f'  {name:45s} {statistics.median(times) * 1e3:8.2f} ms')
+        medians[name] = statistics.median(times)
+        print(f'  {name:45s} {medians[name] * 1e3:8.2f} ms')
+    ratio = (medians['TSA resampling (RollingTSA.push)']
+             / medians['TSA resampling, interpolating spline'])
+    print(f'  band-limited TSA resampling / interpolating spline: {ratio:.2f}')
     print(f'threads: OPENBLAS_NUM_THREADS={os.environ.get("OPENBLAS_NUM_THREADS", "unset")}, '
           f'CPUs {os.cpu_count()}')
 
