@@ -254,7 +254,10 @@ class Demo:
                '-p', 'fault_state_period_s:=0.5',
                '-p', "channels:=['pinion_y_accel']"]
         mon = [sys.executable, '-m', 'gear_vib_sim.ros.monitor_node', '--ros-args',
-               '-r', f'__ns:={self.ns}', '-p', 'channel:=pinion_y_accel']
+               '-r', f'__ns:={self.ns}', '-p', 'channel:=pinion_y_accel',
+               # SER on order 360, the largest mesh line of pinion_y_accel: on h1 (0.08 %
+               # of the signal RMS) the demo's noise hides the crack (docs/monitor.md)
+               '-p', 'ser_harmonic:=12']
         return sim, mon
 
     def run(self) -> int:

@@ -34,7 +34,8 @@ which follows any speed profile); the tests compare the two.  Weights ``w_n``:
   leakage between orders;
 * ``'blackmanharris'``: a 4-term Blackman-Harris window over the record.  Its side lobes
   are -92 dB, but its main lobe is 8 bins of 1 / M orders wide: with M = 3 revolutions a
-  mesh line leaks into its +/-1 sidebands (read about 9x too high on the simulated gear),
+  mesh line leaks into its +/-1 sidebands (45 m/s^2 at orders 119 and 121 of the simulated
+  through-width crack, where the equal-weight average reads 0.38 and 0.69),
   and the window halves the effective number of averages (noise RMS sqrt(2) above the
   equal-weight TSA's: NA4 of a noisy record a few percent low).
 
