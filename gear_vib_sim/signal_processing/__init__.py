@@ -24,7 +24,7 @@ Indicators (:mod:`.indicators`)
     ``NA4History``, ``energy_ratio``, ``sideband_amplitudes``, ``sideband_energy_ratio``,
     ``method2_residual``, streaming moments (``Moments``, ``RollingMoments``).
 Order spectrum (:mod:`.order_spectrum`)
-    ``tsa_chirp_z``: the band-limited TSA of a constant-speed record.
+    ``tsa_chirp_z``: the TSA of a constant-speed record in the order domain (a check).
 Alarms (:mod:`.alarms`)
     ``Level``, ``ThresholdSpec``, ``IndicatorAlarm``, ``AlarmBank``, ``Transition``:
     thresholds, baselines, hysteresis, hold times, STALE.

@@ -22,12 +22,16 @@ What is here (definitions: ``docs/monitor.md``, section "Indicators"; paper: Che
 * spectral lines of a time-domain block at arbitrary (non bin-centred) frequencies with a
   flat-top window: :class:`LineAmplitudes`, :func:`line_amplitudes`, and the frequency
   tables of mesh harmonics and their sidebands, :func:`sideband_frequencies`;
-* the time-synchronous average (TSA) from a shaft angle or a once-per-revolution pulse:
-  :func:`resample_revolutions`, :func:`tsa_from_angle`, :func:`tsa_from_pulses`,
-  :class:`RollingTSA` (streaming), and its order spectrum :func:`order_amplitudes`;
+* the time-synchronous average (TSA) from a shaft angle or a once-per-revolution pulse,
+  band-limited (:func:`interpolate_band_limited`: no interpolation images) with equal
+  weights, on the once-per-revolution angle or the shaft angle of every sample
+  (:data:`TSA_ANGLES`): :func:`resample_revolutions`, :func:`tsa_from_angle`,
+  :func:`tsa_from_pulses`, :class:`RollingTSA` (streaming, the same numbers), and its
+  order spectrum :func:`order_amplitudes`;
 * the regular / residual / difference signals (:func:`decompose_tsa`) and the classical
   gear indicators FM0, FM4, M6A, M8A, NA4 (:class:`NA4History`), energy ratio, sideband
-  amplitudes and the Sideband Energy Ratio; the simulation-only "Method 2" residual;
+  amplitudes and the Sideband Energy Ratio, all of one TSA by :func:`tsa_indicators`
+  (with the guard :func:`degenerate`); the simulation-only "Method 2" residual;
 * numerically stable, mergeable streaming moments (:class:`Moments`, Pebay 2008) and a
   rolling window of them (:class:`RollingMoments`);
 * :class:`IndicatorPipeline`: all of the above, block by block, as a monitor needs it.

@@ -42,8 +42,12 @@ Pieces (definitions of the indicators: ``docs/monitor.md``):
     run or the baseline started: the run history);
   - sideband amplitudes ``A(h Z +/- k)``, k = 1..``n_sidebands``, for each mesh harmonic
     h in ``harmonics``, exact from the TSA's order spectrum; ``sideband_h<h>`` is the sum
-    of the 2 n amplitudes of harmonic h, ``ser`` the Sideband Energy Ratio of the first
-    harmonic (sum of its min(n, 6) sidebands a side / its mesh amplitude).
+    of the 2 n amplitudes of harmonic h, ``ser`` the Sideband Energy Ratio of harmonic
+    ``ser_harmonic`` (sum of its min(n, 6) sidebands a side / its mesh amplitude).
+  - the TSA is band-limited and its angle convention is ``tsa_angle``
+    (:func:`gear_vib_sim.signal_processing.indicators.resample_revolutions`); the
+    indicators are :func:`gear_vib_sim.signal_processing.indicators.tsa_indicators`, the
+    same as ``gear-vib indicators``; those of a degenerate residual are ``nan``.
 
 * alarms: one :class:`gear_vib_sim.signal_processing.alarms.IndicatorAlarm` per indicator
   whose group is not 'disabled'; limits absolute or relative to a baseline learned over
@@ -199,7 +203,7 @@ class WindowEngine:
         Return whether the TSA should take the pending samples now.
 
         Always while the window fills, then only when they complete the revolution at which
-        the next update is due (one spline per update instead of one per message).
+        the next update is due (one resampling per update instead of one per message).
         """
         tsa = self._tsa
         if not tsa.full or tsa.last_rev is None:
