@@ -218,15 +218,17 @@ def test_growing_crack_warn_then_error_and_sidebands_rise(pair, probe):
     """
     The crack is grown by parameter updates on the simulator.
 
-    The residual RMS check (factor 1.3 / 3.0 of its baseline here) must go WARN after the
+    The residual RMS check (factor 1.3 / 20 of its baseline here) must go WARN after the
     first step and ERROR after the second, each within 120 revolutions of the crack
-    reaching the signal (hold 3 s = 100 revolutions, window 10, hop 5).
+    reaching the signal (hold 3 s = 100 revolutions, window 10, hop 5).  The band-limited
+    TSA's residual (noise 20 m/s^2) is 6.2 m/s^2 healthy, 56 with the first crack (q0 1.5 mm,
+    Wc 6 mm) and 470 through the width (bench/bench_tsa.py computes the same TSA).
     """
     v = View(probe, pair.NS)
     faults = probe.listen(f'{pair.NS}/fault_state', LATCHED)
     v.until(v.learned, 60, 'every baseline learned')
     res = probe.set_parameters(f'{pair.NS}/monitor', **{'alarms.residual_rms.warn': 1.3,
-                                                        'alarms.residual_rms.error': 3.0})
+                                                        'alarms.residual_rms.error': 20.0})
     assert all(r.successful for r in res), [r.reason for r in res]
     v.until(lambda: len(v.frames) >= 25, 30, 'healthy frames')
     healthy = [v.frame(i) for i in range(-20, 0)]
