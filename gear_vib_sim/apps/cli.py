@@ -220,7 +220,10 @@ def _cmd_indicators(args: argparse.Namespace) -> int:
         harmonics = [int(h) for h in args.harmonics.split(',')]
         revs = None
         if args.revs:
-            first, end = (int(v) for v in args.revs.split(':'))
+            try:
+                first, end = (int(v) for v in args.revs.split(':'))
+            except ValueError:
+                raise ValueError(f'--revs must be FIRST:END (two integers), got {args.revs!r}')
             revs = (first, end)
         report = indicator_report(rec, args.channel, harmonics, args.sidebands, base,
                                   ser_harmonic=args.ser_harmonic, tsa_angle=args.tsa_angle,
