@@ -13,7 +13,7 @@
     update_revs: 5  # 1
     points_per_rev: 2048  # 1
     harmonics: [1, 2, 3, 4]  # -
-    ser_harmonic: 1  # 1
+    ser_harmonic: 1  # 1 (mesh harmonic of the SER; 12 shows a crack best on pinion_y_accel)
     tsa_angle: 'once_per_rev'  # -
     n_sidebands: 6  # 1
     n_shaft_orders: 2  # 1
@@ -82,7 +82,7 @@
         error: 4.0
         deadband_fraction: 0.05  # 1
         hold_s: 3.0  # s
-      ser:  # Sideband Energy Ratio of the first harmonic
+      ser:  # Sideband Energy Ratio of mesh harmonic ser_harmonic
         mode: 'factor'
         warn: 1.5
         error: 2.0
