@@ -42,8 +42,12 @@ Pieces (definitions of the indicators: ``docs/monitor.md``):
     run or the baseline started: the run history);
   - sideband amplitudes ``A(h Z +/- k)``, k = 1..``n_sidebands``, for each mesh harmonic
     h in ``harmonics``, exact from the TSA's order spectrum; ``sideband_h<h>`` is the sum
-    of the 2 n amplitudes of harmonic h, ``ser`` the Sideband Energy Ratio of the first
-    harmonic (sum of its min(n, 6) sidebands a side / its mesh amplitude).
+    of the 2 n amplitudes of harmonic h, ``ser`` the Sideband Energy Ratio of harmonic
+    ``ser_harmonic`` (sum of its min(n, 6) sidebands a side / its mesh amplitude).
+  - the TSA is band-limited and its angle convention is ``tsa_angle``
+    (:func:`gear_vib_sim.signal_processing.indicators.resample_revolutions`); the
+    indicators are :func:`gear_vib_sim.signal_processing.indicators.tsa_indicators`, the
+    same as ``gear-vib indicators``; those of a degenerate residual are ``nan``.
 
 * alarms: one :class:`gear_vib_sim.signal_processing.alarms.IndicatorAlarm` per indicator
   whose group is not 'disabled'; limits absolute or relative to a baseline learned over
@@ -66,9 +70,7 @@ import numpy as np
 
 from . import stream as layout
 from .alarms import AlarmBank, IndicatorAlarm, Level, Transition
-from .indicators import (crest_factor, decompose_tsa, fm0, fm4, kurtosis, Moments,
-                         NA4History, rms, RollingTSA, sideband_amplitudes,
-                         sideband_energy_ratio)
+from .indicators import Moments, NA4History, RollingTSA, tsa_indicators, TWO_PI
 from .monitor_config import indicator_names, indicator_unit, MonitorConfig
 
 __all__ = ['BAD_INPUT', 'Frame', 'WindowEngine', 'Verdict', 'InputChecker', 'CheckStatus',
@@ -120,7 +122,7 @@ class WindowEngine:
         self.config = config
         c = config
         self._names = indicator_names(c.harmonics)
-        self._tsa = RollingTSA(c.points_per_rev, c.window_revs)
+        self._tsa = RollingTSA(c.points_per_rev, c.window_revs, angle=c.tsa_angle)
         self._na4 = NA4History()
         self.total_revs = 0
         self.reset_windows()
@@ -188,20 +190,27 @@ class WindowEngine:
         w = (a[-1] - a[0]) / (t[-1] - t[0])              # rad/s
         dt = (t[-1] - t[0]) / (a.size - 1)               # s per sample
         need_end = tsa.last_rev + 1 + max(self.config.update_revs - self._since, 1)
-        return max(0.0, (2.0 * math.pi * need_end - a[-1]) / w + (tsa.margin + 1) * dt)
+        angle, samples = tsa.ready_at(need_end)
+        step = w * dt                                    # rad per sample
+        # first sample at the angle (within the 1e-9 revolution the TSA allows)
+        k = math.ceil((angle - 1e-9 * TWO_PI - a[-1]) / step)
+        # the needed sample is the (k + samples)-th from now; half a period less, so that
+        # the float64 rounding of ROS times in dt cannot move it into the next block
+        return max(0.0, (k + samples - 0.5) * dt)
 
     def _due(self, a: np.ndarray) -> bool:
         """
         Return whether the TSA should take the pending samples now.
 
         Always while the window fills, then only when they complete the revolution at which
-        the next update is due (one spline per update instead of one per message).
+        the next update is due (one resampling per update instead of one per message).
         """
         tsa = self._tsa
         if not tsa.full or tsa.last_rev is None:
             return True
         need_end = tsa.last_rev + 1 + max(self.config.update_revs - self._since, 1)
-        return bool(a[max(a.size - 1 - tsa.margin, 0)] >= 2.0 * math.pi * need_end)
+        angle, samples = tsa.ready_at(need_end)
+        return bool(a[max(a.size - 1 - samples, 0)] >= angle - 1e-9 * TWO_PI)
 
     def _trim(self) -> None:
         """Drop the raw blocks that no later window can reach."""
@@ -236,15 +245,11 @@ class WindowEngine:
             'rms': r, 'kurtosis': m.kurtosis,
             'crest_factor': float(np.max(np.abs(xw))) / r if r > 0.0 else math.nan,
         }
-        parts = decompose_tsa(self._tsa.tsa().signal, c.teeth, c.n_shaft_orders)
-        sb = sideband_amplitudes(parts.amplitudes, c.teeth, c.harmonics, c.n_sidebands)
+        got = tsa_indicators(self._tsa.tsa().signal, c.teeth, c.harmonics, c.n_sidebands,
+                             c.ser_harmonic, c.n_shaft_orders, self._na4)
+        sb = got.sidebands
         n = c.n_sidebands
-        values.update(
-            residual_rms=rms(parts.residual), residual_kurtosis=kurtosis(parts.residual),
-            residual_crest_factor=crest_factor(parts.residual),
-            fm0=fm0(parts.tsa, c.teeth), fm4=fm4(parts.difference),
-            na4=self._na4.update(parts.residual),
-            ser=sideband_energy_ratio(sb[0], min(n, 6)))
+        values.update(got.values)
         for h, row in zip(c.harmonics, sb):
             values[f'sideband_h{h}'] = float(row[:n].sum() + row[n + 1:].sum())
         values = {k: float(values[k]) for k in self._names}
@@ -452,6 +457,8 @@ class Update:
 def _fmt(v: float | None) -> str:
     if v is None:
         return 'off'
+    if v != v:          # nan: an indicator of a degenerate residual, or no value yet
+        return 'not defined'
     return f'{v:.6g}'
 
 
