@@ -558,8 +558,14 @@ class SimulatorNode(Node):
         self._pool.shutdown(wait=False, cancel_futures=True)
         # end the build worker now (a build in progress is of no use any more); a
         # non-waiting shutdown leaves the pool's exit hook writing to a closed pipe
-        for proc in list(getattr(self._workers, '_processes', {}).values()):
+        procs = list(getattr(self._workers, '_processes', {}).values())
+        for proc in procs:
             proc.terminate()
+        for proc in procs:          # SIGTERM, then SIGKILL: no build outlives the node
+            proc.join(timeout=1.0)
+            if proc.is_alive():
+                proc.kill()
+                proc.join(timeout=1.0)
         self._workers.shutdown(wait=True, cancel_futures=True)
         super().destroy_node()
 
