@@ -21,7 +21,8 @@ Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.ph
 
     gear-vib stiffness [--params-file F] [-p name:=value ...] [--json] [--table3]
     gear-vib params [--markdown]
-    gear-vib simulate [--params-file F] [-p name:=value ...] --duration S --out FILE.npz
+    gear-vib simulate [--params-file F] [-p name:=value ...] --duration S --out PATH ...
+                      [--channels A,B] [--dtype float32] [--chunk-s S] [--t0-ns NS]
     gear-vib indicators FILE.npz [--channel C] [--baseline HEALTHY.npz] [--ser-harmonic H]
                         [--tsa-angle A] [--revs FIRST:END] [--json]
     gear-vib figures --out DIR [--update-doc FILE.md]
@@ -33,7 +34,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 from typing import Any, Callable, Sequence
@@ -171,37 +171,40 @@ def _cmd_stiffness(args: argparse.Namespace) -> int:
 
 # -- simulate / indicators -------------------------------------------------------------
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from ..physics.equations import CHANNEL_UNITS, CHANNELS
-    from ..physics.simulator import Simulator
-    from .recording import save_recording
+    from ..physics.equations import CHANNELS
+    from ..physics.params import DEFAULT_CHANNELS
+    from .streaming import simulate_to, writer_for
 
     values = params_from_args(args)
-    channels = list(CHANNELS) if not args.channels else ['time_s', 'pinion_angle'] + [
-        c.strip() for c in args.channels.split(',') if c.strip()]
-    if args.duration <= 0 or not math.isfinite(args.duration):
-        raise ParameterError('--duration', 'must be a positive number of seconds')
-    sim = Simulator(values, channels=channels)
-    total = int(round(args.duration * sim.sample_rate))
-    chunk = int(sim.sample_rate)  # one simulated second per step
-    parts: dict[str, list] = {c: [] for c in sim.channels}
-    done = 0
-    while done < total:
-        n = min(chunk, total - done)
-        block = sim.step(n)
-        for c in sim.channels:
-            parts[c].append(block[c])
-        done += n
-        if not args.quiet and total > chunk:
-            print(f'\rsimulated {done / sim.sample_rate:.1f} / {args.duration:g} s',
+    outs = [str(o) for o in args.out]
+    if args.channels:
+        channels = [c.strip() for c in args.channels.split(',') if c.strip()]
+    elif all(o.lower().endswith('.npz') for o in outs):
+        channels = list(CHANNELS)
+    else:
+        channels = list(DEFAULT_CHANNELS)
+    unknown = [c for c in channels if c not in CHANNELS]
+    if unknown:
+        raise ParameterError('--channels', f'unknown channel(s) {", ".join(unknown)}; known: '
+                             f'{", ".join(CHANNELS)}')
+    writers = [writer_for(o, compress=args.compress) for o in outs]
+
+    def progress(done: int, total: int) -> None:
+        if not args.quiet:
+            print(f'\rsimulated {done / total * args.duration:.1f} / {args.duration:g} s',
                   end='', file=sys.stderr)
-    if not args.quiet and total > chunk:
-        print(file=sys.stderr)
-    data = {c: np.concatenate(v) for c, v in parts.items()}
-    save_recording(args.out, data, sim.sample_rate, {c: CHANNEL_UNITS[c] for c in data},
-                   values, compress=args.compress)
+
+    try:
+        info = simulate_to(values, channels, args.duration, writers, chunk_s=args.chunk_s,
+                           dtype=args.dtype, t0_ns=args.t0_ns, progress=progress)
+    except (OSError, ValueError) as exc:
+        if isinstance(exc, ParameterError):
+            raise
+        print(f'\ngear-vib simulate: {exc}', file=sys.stderr)
+        return 2
     if not args.quiet:
-        print(f'wrote {args.out}: {len(data)} channels x {total} samples at '
-              f'{sim.sample_rate:g} Hz', file=sys.stderr)
+        print(f'\nwrote {", ".join(outs)}: {len(info.channels)} channels x {info.samples} '
+              f'samples at {info.sample_rate_hz:g} Hz', file=sys.stderr)
     return 0
 
 
@@ -375,14 +378,27 @@ def build_parser() -> argparse.ArgumentParser:
                     help='angular resolution of the mesh curve (default 64)')
     st.set_defaults(func=_cmd_stiffness)
 
-    sm = sub.add_parser('simulate', help='simulate a run and write it to an .npz file')
+    sm = sub.add_parser('simulate', help='simulate a run and stream it to disk: a ROS 2 bag '
+                                         '(MCAP), an HDF5 file or an .npz file')
     _add_param_args(sm)
     sm.add_argument('--duration', type=float, required=True, metavar='S',
                     help='simulated seconds')
-    sm.add_argument('--out', required=True, metavar='FILE.npz')
+    sm.add_argument('--out', required=True, action='append', metavar='PATH',
+                    help='FILE.npz (held in memory: short runs), FILE.h5 (HDF5, chunked, '
+                         'compressed) or BAG_DIR (anything else: a new rosbag2 directory '
+                         'in MCAP storage); may be given more than once')
     sm.add_argument('--channels', default='', metavar='A,B,...',
-                    help='channels to write (default: all; time_s and pinion_angle always)')
-    sm.add_argument('--compress', action='store_true', help='np.savez_compressed')
+                    help='channels to write besides time_s and pinion_angle (default: all '
+                         "for .npz only, else the simulator node's channels parameter)")
+    sm.add_argument('--dtype', choices=('float64', 'float32'), default='float64',
+                    help='sample type in .h5/.npz (time_s and pinion_angle stay float64; '
+                         'a bag is float64 by its message type)')
+    sm.add_argument('--chunk-s', type=float, default=1.0, metavar='S',
+                    help='simulated seconds computed and written at a time, rounded to '
+                         'whole messages (default 1); the samples do not depend on it')
+    sm.add_argument('--t0-ns', type=int, default=0, metavar='NS',
+                    help='ROS time of the first sample in ns (default 0)')
+    sm.add_argument('--compress', action='store_true', help='.npz: np.savez_compressed')
     sm.add_argument('--quiet', action='store_true')
     sm.set_defaults(func=_cmd_simulate)
 

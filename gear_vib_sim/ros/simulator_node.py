@@ -70,15 +70,12 @@ from ..physics.simulator import Simulator
 from ..physics.stepping import warm_up
 from ..physics.validation import check_buildable, check_channels, check_consistency
 from ..signal_processing import stream as layout
+from ..signal_processing.fault_state import FAULT_STATE_FIELDS, fault_state_row
 from ..signal_processing.monitor_config import MONITOR_SPECS
 from ..signal_processing.realtime import Lateness, Pacer
 
 __all__ = ['SimulatorNode', 'main', 'FAULT_STATE_FIELDS']
 
-FAULT_STATE_FIELDS = ('time_s', 'crack_length_m', 'crack_depth_m', 'crack_depth_end_m',
-                      'crack_angle_deg', 'cracked_tooth', 'crack_through_width',
-                      'pinion_speed_rpm', 'load_torque_nm', 'face_width_m', 'pinion_teeth',
-                      'gear_teeth', 'speed_profile_active', 'build_pending')
 ALWAYS = ('time_s', layout.SHAFT)
 _PR_SET_PDEATHSIG = 1
 MAX_MESSAGES_PER_TICK = 25        # computed per producer wake-up (then a switch check)
@@ -536,15 +533,8 @@ class SimulatorNode(Node):
         n = self._published if at_sample is None else at_sample
         with self._lock:
             pending = bool(self._pending) or bool(self._in_flight)
-        row = {
-            'time_s': self._stamp(n).time_ns() * 1e-9,
-            'crack_through_width': float(v['crack_length_m'] >= v['face_width_m']),
-            **{k: float(v[k]) for k in FAULT_STATE_FIELDS if k in v},
-            'pinion_speed_rpm': float(self._speed_rpm),
-            'speed_profile_active': float(bool(v.get('speed_profile'))),
-            'build_pending': float(pending),
-        }
-        rows = np.array([[row[f] for f in FAULT_STATE_FIELDS]])
+        rows = np.array([fault_state_row(v, self._speed_rpm, self._stamp(n).time_ns() * 1e-9,
+                                         pending)])
         self._fault_pub.publish(array_message(list(FAULT_STATE_FIELDS), rows,
                                               self._stamp(n).label()))
 

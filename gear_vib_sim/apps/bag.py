@@ -1,0 +1,126 @@
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+ROS 2 bags in MCAP storage, written without ROS (the ``rosbags`` package).
+
+A bag is a directory holding one ``.mcap`` file and ``metadata.yaml`` as rosbag2 writes
+them, so ``ros2 bag info`` and ``ros2 bag play`` take it.  Its topics and messages are
+those of the live simulator node (:mod:`gear_vib_sim.ros.simulator_node`):
+
+* ``vibration``: ``std_msgs/msg/Float64MultiArray`` in the layout of
+  :mod:`gear_vib_sim.signal_processing.stream`, one message per ``publish_period_s``,
+  logged at the time of the sample after its last (when the node would publish it),
+  offered with sensor-data QoS;
+* ``fault_state``: one row of :data:`~gear_vib_sim.signal_processing.fault_state.
+  FAULT_STATE_FIELDS` at the first sample and every ``fault_state_period_s``, logged at
+  the time of the first sample it holds for, offered reliable and transient-local.
+
+The message definitions are embedded in the MCAP file (``ros2msg`` schemas).  The MCAP
+file grows by chunks of about 1 MiB; ``metadata.yaml`` and the file's index are written
+at the end (see docs/recording.md for what a reader gets after a crash).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .streaming import RecordingWriter, RunInfo
+from ..signal_processing.fault_state import FAULT_STATE_FIELDS
+
+__all__ = ['BagWriter', 'VIBRATION_TOPIC', 'FAULT_STATE_TOPIC', 'MSGTYPE']
+
+VIBRATION_TOPIC = '/vibration'
+FAULT_STATE_TOPIC = '/fault_state'
+MSGTYPE = 'std_msgs/msg/Float64MultiArray'
+BAG_VERSION = 8          # the metadata.yaml version of Jazzy's rosbag2
+
+
+def _qos(reliable: bool, transient_local: bool, depth: int):
+    """Return a rosbags QoS profile as the simulator node offers it."""
+    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
+                                    QosReliability, QosTime)
+    never = QosTime(sec=0, nsec=0)
+    return Qos(history=QosHistory.KEEP_LAST, depth=depth,
+               reliability=QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+               durability=(QosDurability.TRANSIENT_LOCAL if transient_local
+                           else QosDurability.VOLATILE),
+               deadline=never, lifespan=never, liveliness=QosLiveliness.AUTOMATIC,
+               liveliness_lease_duration=never, avoid_ros_namespace_conventions=False)
+
+
+class BagWriter(RecordingWriter):
+    """A rosbag2 directory in MCAP storage with the ``vibration`` and ``fault_state`` topics."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self._writer = None
+
+    def open(self, info: RunInfo) -> None:
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.typesys import get_typestore, Stores
+        if self.path.exists():
+            raise FileExistsError(f'{self.path} exists already: a bag is a new directory')
+        self.info = info
+        store = get_typestore(Stores.ROS2_JAZZY)
+        self._store = store
+        self._msg = store.types[MSGTYPE]
+        self._layout = store.types['std_msgs/msg/MultiArrayLayout']
+        self._dim = store.types['std_msgs/msg/MultiArrayDimension']
+        self._writer = Writer(self.path, version=BAG_VERSION,
+                              storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._vib = self._writer.add_connection(
+            VIBRATION_TOPIC, MSGTYPE, typestore=store,
+            offered_qos_profiles=[_qos(False, False, 5)])
+        self._fault = self._writer.add_connection(
+            FAULT_STATE_TOPIC, MSGTYPE, typestore=store,
+            offered_qos_profiles=[_qos(True, True, 1)])
+        self._channel_label = ','.join(info.labels)
+
+    def _message(self, samples_label: str, columns: str, rows: np.ndarray) -> bytes:
+        n, c = rows.shape
+        msg = self._msg(
+            layout=self._layout(dim=[self._dim(label=samples_label, size=n, stride=n * c),
+                                     self._dim(label=columns, size=c, stride=c)],
+                                data_offset=0),
+            data=np.ascontiguousarray(rows, dtype=np.float64).reshape(-1))
+        return self._store.serialize_cdr(msg, MSGTYPE)
+
+    def write_chunk(self, first_index, rows, fault_states) -> None:
+        info, spm = self.info, self.info.samples_per_message
+        faults = dict(fault_states)
+        for a in range(0, rows.shape[0], spm):
+            idx = first_index + a
+            if idx in faults:
+                stamp = info.stamp(idx)
+                self._writer.write(self._fault, stamp.time_ns(), self._message(
+                    stamp.label(), ','.join(FAULT_STATE_FIELDS),
+                    np.asarray([faults[idx]], dtype=np.float64)))
+            part = rows[a:a + spm]
+            stamp = info.stamp(idx)
+            self._writer.write(self._vib, stamp.time_ns(part.shape[0]),
+                               self._message(stamp.label(), self._channel_label, part))
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+
+    def abort(self) -> None:
+        """Leave the chunks written so far; no index, no metadata.yaml (as after a crash)."""
+        if self._writer is not None:
+            self._writer.abort()
+            self._writer = None
