@@ -68,7 +68,7 @@ class BagWriter(RecordingWriter):
         self.path = Path(path)
         self._writer = None
 
-    def open(self, info: RunInfo) -> None:
+    def begin(self, info: RunInfo) -> None:
         from rosbags.rosbag2 import StoragePlugin, Writer
         from rosbags.typesys import get_typestore, Stores
         if self.path.exists():

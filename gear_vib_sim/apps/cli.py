@@ -38,7 +38,6 @@ import os
 import sys
 from typing import Any, Callable, Sequence
 
-import numpy as np
 
 from ..physics.params import load_params_file, ParameterError, parse_overrides, resolve
 

@@ -64,7 +64,7 @@ class Hdf5Writer(RecordingWriter):
         self.path = Path(path)
         self._file = None
 
-    def open(self, info: RunInfo) -> None:
+    def begin(self, info: RunInfo) -> None:
         import h5py
         self.info = info
         f = h5py.File(self.path, 'w', libver='latest')

@@ -72,14 +72,14 @@ class RunInfo:
 
 class RecordingWriter:
     """
-    Interface of a writer: :meth:`open`, then chunks in order, then :meth:`close`.
+    Interface of a writer: :meth:`begin`, then chunks in order, then :meth:`close`.
 
     ``fault_states`` of a chunk are (sample index, row) pairs with the index on a
     message boundary inside the chunk; ``rows`` is the (n, c) float64 array of the
     chunk's samples in the order of :attr:`RunInfo.channels`.
     """
 
-    def open(self, info: RunInfo) -> None:
+    def begin(self, info: RunInfo) -> None:
         raise NotImplementedError
 
     def write_chunk(self, first_index: int, rows: np.ndarray,
@@ -101,7 +101,7 @@ class NpzWriter(RecordingWriter):
         self.path = Path(path)
         self.compress = compress
 
-    def open(self, info: RunInfo) -> None:
+    def begin(self, info: RunInfo) -> None:
         self.info = info
         self.parts: list[np.ndarray] = []
 
@@ -188,7 +188,7 @@ def simulate_to(values: Mapping[str, Any], channels: Sequence[str], duration_s: 
     opened: list[RecordingWriter] = []
     try:
         for w in writers:
-            w.open(info)
+            w.begin(info)
             opened.append(w)
         done = 0
         while done < total:
