@@ -27,8 +27,7 @@ import subprocess
 import sys
 import time
 
-from gear_vib_sim.physics.params import DEFAULT_CHANNELS, resolve
-from gear_vib_sim.physics.simulator import Simulator
+from gear_vib_sim.physics.params import DEFAULT_CHANNELS
 from gear_vib_sim.signal_processing.fault_state import FAULT_STATE_FIELDS
 import h5py
 from mcap.reader import make_reader
@@ -57,11 +56,28 @@ def gear_vib(*args, check=True):
 
 
 @pytest.fixture(scope='module')
-def reference():
+def reference(tmp_path_factory):
     """1.5 s of the simulator core, stepped in one call (no writer involved)."""
-    sim = Simulator(resolve(MODEL), channels=COLUMNS)
-    block = sim.step(int(1.5 * FS))
-    return {c: block[c] for c in COLUMNS}
+    return stepped(int(1.5 * FS), tmp_path_factory.mktemp('reference'))
+
+
+def stepped(n: int, tmp: Path) -> dict:
+    """
+    Return n samples of the simulator core stepped in one call, in a process of its own.
+
+    With the environment the command gets: bit-exact equality needs the same BLAS
+    threading (another thread count sums in another order, 1e-13 apart).
+    """
+    out = tmp / 'ref.npz'
+    script = (f'import numpy as np\n'
+              f'from gear_vib_sim.physics.params import resolve\n'
+              f'from gear_vib_sim.physics.simulator import Simulator\n'
+              f'sim = Simulator(resolve({MODEL!r}), channels={COLUMNS!r})\n'
+              f'np.savez({str(out)!r}, **sim.step({n}))\n')
+    subprocess.run([sys.executable, '-c', script], cwd=ROOT, check=True, timeout=300,
+                   env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    with np.load(out) as f:
+        return {c: f[c] for c in COLUMNS}
 
 
 @pytest.fixture(scope='module')
@@ -226,14 +242,19 @@ def peak_rss_kb(*args) -> int:
 
 
 def test_peak_memory_does_not_grow_with_the_duration(tmp_path):
-    """Peak RSS of 2 s and of 20 s simulated, both to a bag and an HDF5 file: same within 10 %."""
+    """
+    Peak RSS of 30 s and of 120 s simulated, both to a bag and an HDF5 file: within 10 %.
+
+    Past the first seconds: the writers' and the allocator's working set settles within
+    about 20 s (2 s: 250 MB, 20 s: 319 MB, 80 s: 329 MB).
+    """
     peaks = {}
-    for seconds in (2, 20):
+    for seconds in (30, 120):
         peaks[seconds] = peak_rss_kb(
             'simulate', '--duration', str(seconds), '--out', str(tmp_path / f'b{seconds}'),
             '--out', str(tmp_path / f'{seconds}.h5'), '--quiet')
-    # 18 s more held in memory would add 18 * 51200 * 10 * 8 B = 74 MB
-    assert peaks[20] < 1.10 * peaks[2], peaks
+    # 90 s more held in memory would add 90 * 51200 * 10 * 8 B = 369 MB
+    assert peaks[120] < 1.10 * peaks[30], peaks
 
 
 def test_a_killed_run_leaves_an_hdf5_file_readable_to_the_last_whole_chunk(tmp_path):
@@ -258,11 +279,10 @@ def test_a_killed_run_leaves_an_hdf5_file_readable_to_the_last_whole_chunk(tmp_p
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait()
-    sim = Simulator(resolve(MODEL), channels=COLUMNS)
     with h5py.File(path, 'r', swmr=True) as f:
         n = min(len(f[c]) for c in COLUMNS)
         assert n >= 2 * FS and n % (FS // 2) == 0
         assert f.attrs['samples_expected'] == 600 * FS > n
-        block = sim.step(n)
+        block = stepped(n, path.parent)
         for c in COLUMNS[1:]:
             np.testing.assert_array_equal(f[c][:n], block[c], err_msg=c)

@@ -92,11 +92,18 @@ def test_layout_channels_and_continuity(sim, probe):
 def test_sample_count_follows_the_wall_clock(sim, probe):
     msgs = probe.listen('/t_default/vibration')
     assert probe.spin_until(lambda: len(msgs) >= 5, 20)
-    probe.spin_for(4.0)
-    stamps = probe.stamps['/t_default/vibration']
-    samples = sum(block_of(m).n for m in msgs[1:])
-    wall = stamps[-1] - stamps[0]
-    assert samples / wall == pytest.approx(FS, rel=0.03)
+    probe.spin_for(6.0)
+    stamps = np.asarray(probe.stamps['/t_default/vibration'])
+    first = np.asarray([block_of(m).stamp.first_index for m in msgs], dtype=float)
+    # receive time minus stream time of each message: constant if the stream follows the
+    # wall clock; medians over the first and the last second ride over late messages and
+    # best-effort losses of a loaded machine
+    offset = stamps - first / FS
+    head = np.median(offset[stamps < stamps[0] + 1.0])
+    tail = np.median(offset[stamps > stamps[-1] - 1.0])
+    span = stamps[-1] - stamps[0]
+    assert span > 5.0
+    assert abs(tail - head) < 0.03 * span, (head, tail, span)
 
 
 def test_rejected_updates_say_why_and_change_nothing(sim, probe):
