@@ -43,6 +43,7 @@ import collections
 from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 import ctypes
+import faulthandler
 import multiprocessing
 import os
 import signal
@@ -78,6 +79,7 @@ __all__ = ['SimulatorNode', 'main', 'FAULT_STATE_FIELDS']
 
 ALWAYS = ('time_s', layout.SHAFT)
 _PR_SET_PDEATHSIG = 1
+SHUTDOWN_LIMIT_S = 1.5          # SIGINT/SIGTERM end the node within 2 s
 MAX_MESSAGES_PER_TICK = 25        # computed per producer wake-up (then a switch check)
 MAX_AHEAD_MESSAGES = 50           # computed ahead at most, whatever produce_ahead_s says
 ACK_LIMIT = MAX_AHEAD_MESSAGES - 5    # reliable: most messages a reader may not have acked
@@ -540,6 +542,7 @@ class SimulatorNode(Node):
 
     def destroy_node(self) -> None:
         self._stopping = True
+        _exit_within(SHUTDOWN_LIMIT_S)
         if hasattr(self, '_stop'):
             self._stop.set()
             self._producer.join(timeout=5.0)
@@ -558,6 +561,25 @@ class SimulatorNode(Node):
                 proc.join(timeout=1.0)
         self._workers.shutdown(wait=True, cancel_futures=True)
         super().destroy_node()
+
+
+def _exit_within(limit_s: float) -> None:
+    """
+    End this process ``limit_s`` after the shutdown began if it has not ended by then.
+
+    A safety net: the shutdown joins threads and a process pool, and under load one
+    join was seen to wait over 10 s.  The stacks of every thread go to stderr first, so
+    that such a wait says where it was.
+    """
+    def stuck() -> None:
+        sys.stderr.write(f'[WARN] simulator: shutdown not done after {limit_s:g} s; ending '
+                         f'the process; its threads were at:\n')
+        faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+        sys.stderr.flush()
+        os._exit(0)
+    timer = threading.Timer(limit_s, stuck)
+    timer.daemon = True
+    timer.start()
 
 
 def _worker_init(parent: int) -> None:
