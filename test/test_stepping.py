@@ -85,6 +85,23 @@ def test_stepping_agrees_with_dop853(rpm, seconds, points):
     assert e_disp < 5e-5 * s_disp, e_disp / s_disp
 
 
+def _stepped_and_reference(model, dyn, z0, rpm, seconds):
+    """
+    Return the model's outputs stepped from z0 and those of DOP853 (rtol 1e-11).
+
+    Both at the sample instants of ``seconds`` at constant ``rpm``: (y, y_ref), rows in
+    the model's channel order.
+    """
+    n = int(seconds * FS) * model.substeps
+    z, phi, terms = model.integrate(z0, 0.0, n, SpeedProfile.constant(rpm))
+    sel = np.arange(0, n + 1, model.substeps)
+    y = model.outputs(z[sel], phi[sel], terms[sel])
+    ref, _ = solve_reference(dyn, z0[:NX], 0.0, sel * model.h, rtol=1e-11)
+    yr = model.outputs(np.concatenate([ref, np.ones((len(ref), 1))], axis=1), phi[sel],
+                       terms[sel])
+    return y, yr
+
+
 def _contact_loss_errors(steps_per_period):
     """
     Return the errors of a run with contact loss and the samples with the teeth apart.
@@ -97,13 +114,7 @@ def _contact_loss_errors(steps_per_period):
     model = SteppingModel(dyn, ['pinion_y_accel', 'pinion_y_disp', 'mesh_force'], FS, 0.0,
                           steps_per_period=steps_per_period)
     z0 = SteppingModel(GearDynamics({**CRACK}), ['pinion_y_disp'], FS, 0.0).static_state(0.0)
-    n = int(0.01 * FS) * model.substeps
-    z, phi, terms = model.integrate(z0, 0.0, n, SpeedProfile.constant(2000.0))
-    sel = np.arange(0, n + 1, model.substeps)
-    y = model.outputs(z[sel], phi[sel], terms[sel])
-    ref, _ = solve_reference(dyn, z0[:NX], 0.0, sel * model.h, rtol=1e-11)
-    yr = model.outputs(np.concatenate([ref, np.ones((len(ref), 1))], axis=1), phi[sel],
-                       terms[sel])
+    y, yr = _stepped_and_reference(model, dyn, z0, 2000.0, 0.01)
     errors = [np.sqrt(np.mean((a - b) ** 2)) / np.std(b) for a, b in zip(y, yr)]
     return np.array(errors), int(np.sum(yr[2] == 0.0))
 
@@ -122,14 +133,7 @@ def test_resonance_contact_loss_agrees_with_dop853():
     model = SteppingModel(dyn, ['pinion_y_accel', 'mesh_force'], FS, 0.0,
                           steps_per_period=sim.model.steps_per_period,
                           omega_max=9800.0 * math.pi / 30)
-    z0 = model.static_state(0.0)
-    n = int(0.012 * FS) * model.substeps
-    z, phi, terms = model.integrate(z0, 0.0, n, SpeedProfile.constant(9800.0))
-    sel = np.arange(0, n + 1, model.substeps)
-    y = model.outputs(z[sel], phi[sel], terms[sel])
-    ref, _ = solve_reference(dyn, z0[:NX], 0.0, sel * model.h, rtol=1e-11)
-    yr = model.outputs(np.concatenate([ref, np.ones((len(ref), 1))], axis=1), phi[sel],
-                       terms[sel])
+    y, yr = _stepped_and_reference(model, dyn, model.static_state(0.0), 9800.0, 0.012)
     assert np.mean(yr[1] == 0.0) > 0.05, 'no contact loss: the test does not test it'
     err = np.sqrt(np.mean((y[0] - yr[0]) ** 2)) / np.std(yr[0])
     assert err < 1e-2, err
