@@ -58,6 +58,7 @@ import random
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -232,9 +233,9 @@ def main() -> int:
     ros_args = ['--ros-args', '-r', f'__ns:={NS}']
     for p in holds + args.params:
         ros_args += ['-p', p]
+    log = tempfile.TemporaryFile('w+')    # a file, not a pipe: a full pipe stalls the node
     mon = subprocess.Popen([sys.executable, '-m', 'gear_vib_sim.ros.monitor_node', *ros_args],
-                           cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                           text=True)
+                           cwd=ROOT, stdout=subprocess.DEVNULL, stderr=log, text=True)
     bare = subprocess.Popen([sys.executable, '-c', BARE, f'{NS}/vibration'], cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     base = None
@@ -399,10 +400,12 @@ def main() -> int:
             base.wait()
         mon.send_signal(2)
         try:
-            _, err = mon.communicate(timeout=10)
+            mon.wait(timeout=10)
         except subprocess.TimeoutExpired:
             mon.kill()
-            _, err = mon.communicate()
+            mon.wait()
+        log.seek(0)
+        err = log.read()
         if mon.returncode not in (0, None):
             print(f'monitor exited with {mon.returncode}: {err[-2000:]}')
             code = 1

@@ -39,6 +39,7 @@ import random
 import re
 import subprocess
 import sys
+import tempfile
 import time
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -105,9 +106,10 @@ def run(duration: float, params: list[str], change_every: float,
 
     node.create_subscription(Float64MultiArray, '/bench/vibration', cb, qos_profile_sensor_data)
     t_start = time.monotonic()
+    log = tempfile.TemporaryFile('w+')    # a file, not a pipe: a full pipe stalls the node
     proc = subprocess.Popen([sys.executable, '-m', 'gear_vib_sim.ros.simulator_node', *ros_args],
                             cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.DEVNULL, stderr=log, text=True)
     while not rx and time.monotonic() - t_start < 30:
         rclpy.spin_once(node, timeout_sec=0.01)
     startup = time.monotonic() - t_start
@@ -134,7 +136,9 @@ def run(duration: float, params: list[str], change_every: float,
             changes += 1
     cpu1, wall1 = cpu_seconds(proc.pid), time.monotonic()
     proc.send_signal(2)
-    _, err = proc.communicate(timeout=15)
+    proc.wait(timeout=15)
+    log.seek(0)
+    err = log.read()
     node.destroy_node()
 
     fs = 51200.0

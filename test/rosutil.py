@@ -25,6 +25,7 @@ from pathlib import Path
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from typing import Callable
 
@@ -54,7 +55,12 @@ def node_env(extra: dict | None = None) -> dict:
 
 
 class NodeProcess:
-    """A node started as a user starts it, in its own process."""
+    """
+    A node started as a user starts it, in its own process.
+
+    Its stdout and stderr go to files, not pipes: a node that logs more than a pipe holds
+    (64 KiB) while the test is busy would block in a write and stall.
+    """
 
     def __init__(self, module: str, *ros_args: str, cmd: list[str] | None = None,
                  env: dict | None = None, data_limit_bytes: int | None = None):
@@ -63,10 +69,25 @@ class NodeProcess:
         def limit():                  # a memory cap for the node and what it starts
             import resource
             resource.setrlimit(resource.RLIMIT_DATA, (data_limit_bytes, data_limit_bytes))
+        self._out = tempfile.TemporaryFile('w+', encoding='utf-8', errors='replace')
+        self._err = tempfile.TemporaryFile('w+', encoding='utf-8', errors='replace')
         self.proc = subprocess.Popen(argv + (['--ros-args', *ros_args] if ros_args else []),
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     stdout=self._out, stderr=self._err,
                                      text=True, env=node_env(env), cwd=ROOT,
                                      preexec_fn=limit if data_limit_bytes else None)
+
+    @staticmethod
+    def _read(f) -> str:
+        f.seek(0)
+        return f.read()
+
+    def out(self) -> str:
+        """Return what the node wrote to stdout so far."""
+        return self._read(self._out)
+
+    def err(self) -> str:
+        """Return what the node wrote to stderr so far."""
+        return self._read(self._err)
 
     def descendants(self) -> list[int]:
         """Return the pids of the processes this node started (and theirs), from /proc."""
@@ -76,11 +97,12 @@ class NodeProcess:
         if self.proc.poll() is None:
             self.proc.send_signal(sig)
         try:
-            out, err = self.proc.communicate(timeout=timeout)
+            self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
             self.proc.kill()
-            out, err = self.proc.communicate()
-            raise AssertionError(f'node did not stop within {timeout} s: {err[-2000:]}')
+            self.proc.wait()
+            raise AssertionError(f'node did not stop within {timeout} s: {self.err()[-2000:]}')
+        out, err = self.out(), self.err()
         # whatever a node logs while it stops must still reach /rosout (its context is up)
         assert ROSOUT_FAILURE not in err, err[-2000:]
         return self.proc.returncode, out, err

@@ -512,7 +512,7 @@ def test_console_script_and_gear_vib_monitor(probe):
 def test_bad_start_parameter_exits_with_a_reason():
     node = NodeProcess('monitor_node', '-p', 'update_revs:=20')
     code = node.proc.wait(timeout=30)
-    err = node.proc.stderr.read()
+    err = node.err()
     assert code == 2 and 'update_revs' in err and 'Traceback' not in err, err
 
 

@@ -234,7 +234,7 @@ def test_bad_start_parameter_exits_with_a_reason():
     node = NodeProcess('simulator_node', '-p', 'crack_depth_m:=0.01', '-p',
                        'crack_length_m:=0.01')
     code = node.proc.wait(timeout=30)
-    err = node.proc.stderr.read()
+    err = node.err()
     assert code == 2 and 'crack_depth_m' in err and 'Traceback' not in err
 
 
@@ -269,7 +269,7 @@ def test_colcon_build_and_ros2_run_lookup(probe):
                                                 'AMENT_PREFIX_PATH': prefix_path})
         try:
             msgs = probe.listen('/t_colcon/vibration')
-            assert probe.spin_until(lambda: len(msgs) >= 3, 30), node.proc.stderr.read()
+            assert probe.spin_until(lambda: len(msgs) >= 3, 30), node.err()
         finally:
             code, _, err = node.stop()
         assert code == 0, err
