@@ -202,7 +202,9 @@ def test_fuzzed_parameter_updates_never_break_the_node():
             lambda: fields(faults[-1])['build_pending'] == 0.0
             and fields(faults[-1])['pinion_speed_rpm'] == _last_told(
                 events, 'pinion_speed_rpm', state['pinion_speed_rpm']), 60), \
-            fields(faults[-1])
+            ({k: fields(faults[-1])[k] for k in ('build_pending', 'pinion_speed_rpm')},
+             _last_told(events, 'pinion_speed_rpm', state['pinion_speed_rpm']),
+             node.err()[-3000:])
         got = dict(zip(FUZZED, probe.get_parameters(NODE, *FUZZED)))
         # the node's own account: its parameter events, set backs included
         probe.spin_for(0.5)

@@ -67,14 +67,17 @@ def test_layout_channels_and_continuity(sim, probe):
     # the stamp: one t0 and rate for the stream, first_index continuing message by message
     stamps = [block_of(m).stamp for m in msgs]
     assert {(s.t0_ns, s.rate_hz) for s in stamps} == {(stamps[0].t0_ns, FS)}
-    assert all(b.first_index == a.first_index + 1024 for a, b in zip(stamps, stamps[1:]))
+    # best effort (sensor data QoS): a loaded machine may drop a message, never a part of
+    # one; first_index advances by whole messages
+    steps = [b.first_index - a.first_index for a, b in zip(stamps, stamps[1:])]
+    assert all(d > 0 and d % 1024 == 0 for d in steps), steps
+    assert steps.count(1024) >= 0.9 * len(steps), steps
     # every sample at t0 + k / fs to the nanosecond (exact rationals here), and the float
     # time column the nearest float64 seconds to it
     times = np.concatenate([to_arrays(m)[0] for m in msgs[-30:]])
-    k0 = stamps[-30].first_index
     t0 = stamps[0].t0_ns
-    want = [t0 + int((Fraction(k0 + k) * 10 ** 9 / 51200 + Fraction(1, 2)) // 1)
-            for k in range(len(times))]
+    want = [t0 + int((Fraction(st.first_index + k) * 10 ** 9 / 51200 + Fraction(1, 2)) // 1)
+            for st in stamps[-30:] for k in range(1024)]
     assert times.tolist() == want
     labels, rows = stitch(msgs[-30:])
     t = rows[:, 0]

@@ -37,7 +37,7 @@ CRACK = {'crack_depth_m': 1e-3, 'crack_length_m': 0.012}
 pytestmark = pytest.mark.timeout(300)
 
 
-def _against_dop853(rpm, seconds, points=(), values=None):
+def _against_dop853(rpm, seconds, points=(), values=None, method='DOP853', rtol=1e-12):
     """
     RMS errors of pinion y acceleration and displacement: stepping vs DOP853 (rtol 1e-12).
 
@@ -58,7 +58,7 @@ def _against_dop853(rpm, seconds, points=(), values=None):
     z, phi, terms = model.integrate(z0, 0.0, n, profile)
     sel = np.arange(0, n + 1, model.substeps)
     y = model.outputs(z[sel], phi[sel], terms[sel])
-    ref, _ = solve_reference(dyn, z0[:NX], 0.0, sel * model.h, rtol=1e-12,
+    ref, _ = solve_reference(dyn, z0[:NX], 0.0, sel * model.h, method=method, rtol=rtol,
                              profile=profile if points else None)
     yr = model.outputs(np.concatenate([ref, np.ones((len(ref), 1))], axis=1), phi[sel],
                        terms[sel])
@@ -81,6 +81,24 @@ def test_stepping_agrees_with_dop853(rpm, seconds, points):
     Plus the float64 floor for the acceleration (see :func:`_against_dop853`).
     """
     ((e_acc, s_acc), (e_disp, s_disp)), floor = _against_dop853(rpm, seconds, points)
+    assert e_acc < 5e-5 * s_acc + floor, (e_acc / s_acc, floor / s_acc)
+    assert e_disp < 5e-5 * s_disp, e_disp / s_disp
+
+
+def test_stepping_agrees_with_radau_under_stiff_bearing_damping():
+    """
+    A damper far stiffer than the step (h |lambda| of 150): still within 5e-5 of Radau.
+
+    The step's split parts and contact events use a Taylor series, scaled into pieces of
+    norm 1; unscaled, the series of exp(-150) is of the order of 150^18 / 18!, and the
+    stream diverges at the first tooth entry.
+    """
+    values = {'gear_bearing_damping_ns_per_m': 7.6e6}
+    dyn = GearDynamics({**CRACK, **values})
+    model = SteppingModel(dyn, ['pinion_y_accel'], FS, 0.0)
+    assert model.h * 7.6e6 / dyn.values['gear_mass_kg'] > 100, 'not stiff: tests nothing'
+    ((e_acc, s_acc), (e_disp, s_disp)), floor = _against_dop853(
+        2000.0, 0.004, (), values, method='Radau', rtol=1e-10)
     assert e_acc < 5e-5 * s_acc + floor, (e_acc / s_acc, floor / s_acc)
     assert e_disp < 5e-5 * s_disp, e_disp / s_disp
 
@@ -402,3 +420,68 @@ def test_a_slow_system_with_the_filter_on_still_decimates():
     s = Simulator(soft, build_memory_mb=16)
     assert s.stepping and s.model.substeps >= 2
     assert np.all(np.isfinite(s.step(3000)['pinion_y_accel']))
+
+
+# no damping at all and the largest friction: the tabulated revolution has no stable orbit
+UNDAMPED_FRICTION = {'friction_coeff': 0.5, 'mesh_damping_ns_per_m': 0.0,
+                     'pinion_bearing_damping_ns_per_m': 0.0,
+                     'gear_bearing_damping_ns_per_m': 0.0}
+
+
+def test_a_model_without_a_stable_orbit_is_stepped_and_stays_bounded():
+    from gear_vib_sim.physics.propagation import PeriodicModel, UnstableModel
+    # the premise, checked on its own: the linear orbit grows (Floquet multiplier > 1)
+    with pytest.raises(UnstableModel, match='Floquet multiplier'):
+        PeriodicModel(GearDynamics(UNDAMPED_FRICTION), ['pinion_y_accel'], FS, 0.0, 12.0)
+    sim = Simulator(UNDAMPED_FRICTION, ['pinion_y_disp', 'pinion_y_accel'])
+    assert sim.stepping and sim.model.plan.unstable and 'separate' in sim.model.plan.reason
+    seconds = [sim.step(int(FS) // 2)['pinion_y_disp'] for _ in range(6)]
+    rms = [float(np.std(s)) for s in seconds]
+    assert all(np.all(np.isfinite(s)) for s in seconds)
+    # at 2000 rpm the linear orbit would grow by its multiplier (> 2) every revolution,
+    # 1e5 per half second; the teeth separating bound it: the last half seconds stay
+    # within a factor 2 of each other
+    assert max(rms[3:]) < 2.0 * min(rms[3:]), rms
+
+
+def test_a_diverging_stepped_stream_is_refused_and_restarts_quasi_static():
+    from gear_vib_sim.physics.propagation import UnstableModel
+    sim = Simulator({'pinion_speed_rpm': 5.0}, ['pinion_y_disp'])
+    assert sim.stepping
+    quiet = sim.step(512)['pinion_y_disp']
+    x = sim.state
+    x[1] = 5.0                          # 5 m: no gear pair moves that far
+    sim.state = x
+    n = sim.samples
+    with pytest.raises(UnstableModel, match='diverges'):
+        sim.step(512)
+    assert sim.samples == n             # nothing of it was returned
+    again = sim.step(512)['pinion_y_disp']
+    assert np.all(np.abs(again - np.mean(quiet)) < 10 * np.ptp(quiet) + 1e-9)
+
+
+@pytest.mark.parametrize('scale', [0.02, 0.2, 2.0, 50.0, 5e3])
+def test_the_kernels_taylor_matches_the_exact_exponential_from_mild_to_stiff(scale):
+    """
+    expm(tau a) v of the kernel (both the compiled and the Python one), exact to 1e-11.
+
+    a = Q diag(lambda) Q^T, Q orthogonal: its exponential is known in closed form.
+    ``scale`` sets ||tau a||: below 1 the plain series, then a few pieces, then the
+    squared matrix; decaying modes (negative lambda, as damping makes) and a growing
+    one at the smallest scales.
+    """
+    from gear_vib_sim.physics.stepping import _taylor, _taylor_py
+    rng = np.random.default_rng(4)
+    na = NZ + 1
+    q, _ = np.linalg.qr(rng.normal(size=(na, na)))
+    lam = -scale * np.linspace(0.05, 1.0, na)
+    if scale < 1.0:
+        lam[0] = scale
+    a = q @ np.diag(lam) @ q.T
+    v0 = rng.normal(size=na)
+    want = q @ (np.exp(lam) * (q.T @ v0))
+    for fn in (_taylor, _taylor_py):
+        r, t = np.empty(na), np.empty(na)
+        fn(a, 1.0, v0.copy(), r, t)
+        err = np.max(np.abs(r - want))
+        assert err <= 1e-11 * np.max(np.abs(want)) + 1e-14 * np.max(np.abs(v0)), (fn, err)

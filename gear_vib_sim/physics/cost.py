@@ -81,10 +81,15 @@ class BuildPlan:
     build_s: float                 # table build time
     substeps: int                  # stepping steps per sample
     contact_loss: bool = False     # the tabulated orbit lost contact: stepped instead
+    unstable: str = ''             # why the tabulated revolution has no stable orbit
 
     @property
     def reason(self) -> str:
         """Return one sentence on why this path."""
+        if self.unstable:
+            return (f'stepped in time ({self.substeps} steps per sample; {self.unstable}, '
+                    f'so the vibration grows until the teeth separate, which only '
+                    f'stepping follows)')
         if self.contact_loss:
             return (f'stepped in time ({self.substeps} steps per sample; the tabulated '
                     f'steady state loses tooth contact, which only stepping keeps in real '

@@ -58,7 +58,12 @@ __all__ = ['PeriodicModel', 'magnus', 'expm_scaled', 'UnstableModel']
 
 
 class UnstableModel(ArithmeticError):
-    """The tabulated revolution has no stable periodic steady state (Floquet, Eq. 21)."""
+    """
+    The model has no bounded motion.
+
+    Raised by a tabulated revolution without a stable periodic steady state (Floquet,
+    Eq. 21) and by a stepped stream whose state leaves any physical bound.
+    """
 
 
 def expm_scaled(dyn: GearDynamics, omegas: np.ndarray) -> np.ndarray:

@@ -76,9 +76,21 @@ def build_model(values: Mapping[str, Any], state_channels: Sequence[str], sample
             model = PeriodicModel(dyn, state_channels, sample_rate, phase_offset,
                                   steps_per_period, cutoff)
         except UnstableModel as err:
-            names = sorted(changed or []) or ['friction_coeff']
-            raise ParameterError(names[0], f'{err} (with {", ".join(names)} as given)')
-        if model.min_force < 0.0 and how.substeps <= MAX_SUBSTEPS:
+            # no stable periodic orbit (friction-driven or parametric instability): the
+            # vibration grows until the teeth separate, a vibro-impact motion that only
+            # stepping follows; refused only where stepping cannot keep real time
+            if how.substeps > MAX_SUBSTEPS:
+                names = sorted(changed or []) or ['friction_coeff']
+                raise ParameterError(names[0], f'{err} (with {", ".join(names)} as given), '
+                                               f'and stepped in time it would need '
+                                               f'{how.substeps} steps per sample (at most '
+                                               f'{MAX_SUBSTEPS} keep real time)')
+            model = None
+            how = replace(how, path='stepping', contact_loss=True, unstable=str(err),
+                          substeps=MAX_SUBSTEPS)
+            steps_per_period = max(steps_per_period,
+                                   0.999 * MAX_SUBSTEPS * sample_rate / how.f_max_hz)
+        if model is not None and model.min_force < 0.0 and how.substeps <= MAX_SUBSTEPS:
             # the teeth separate in the steady state: each revolution would be integrated
             # piecewise in Python (7 CPU s per simulated s at 9800 rpm); stepped instead,
             # with as many steps per sample as real time allows (the impacts make the
@@ -418,8 +430,19 @@ class Simulator:
         return float(self._theta_gear(np.array([self._n]))[0])
 
     def _step_stream(self, n: int) -> dict[str, np.ndarray]:
-        """:meth:`step` on the stepping path."""
-        data, phi, omega = self._stream.take(n)
+        """
+        :meth:`step` on the stepping path.
+
+        A stream that diverges (:class:`UnstableModel`) starts again from the quasi-static
+        state at the next sample, and the error is raised: no sample of it is returned.
+        """
+        try:
+            data, phi, omega = self._stream.take(n)
+        except UnstableModel:
+            s = self._stream
+            self._stream = SteppingStream(self._model, self._model.static_state(
+                s.nominal()[0]), self._n, s.profile)
+            raise
         idx = np.arange(self._n, self._n + n)
         self._n += n
         result = {'time_s': idx / self.sample_rate}

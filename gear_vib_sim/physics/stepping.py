@@ -68,7 +68,8 @@ import numpy as np
 import scipy.signal
 
 from .equations import (GearDynamics, NQ, NX, NZ, SEARCH, SIDE, state_channels,
-                        state_derivative, TWO_PI)
+                        state_derivative, TP, TWO_PI)
+from .propagation import UnstableModel
 from .speed_profile import SpeedProfile
 
 __all__ = ['SteppingModel', 'SteppingStream', 'quasi_static_drive_torque', 'COMPILED',
@@ -100,6 +101,8 @@ _TRANSLATIONS = ('pinion_x', 'pinion_y', 'gear_x', 'gear_y')
 _STATE_COLUMN = {'pinion_angle': 4, 'gear_angle': 5, 'pinion_speed': NQ + 4,
                  'gear_speed': NQ + 5}
 _BLOCK_STEPS = 4096           # steps integrated per internal block
+DIVERGED_M = 1.0             # a stepped motion has diverged beyond this bearing displacement
+DIVERGED_STATIC = 100.0      # ... plus this many times the static one
 
 
 def quasi_static_drive_torque(dyn: GearDynamics, points_per_mesh: int = 64) -> float:
@@ -145,6 +148,10 @@ class SteppingModel:
         self._alpha_col = dyn.alpha_column()
         self._build_tables(int(nodes_per_mesh), dyn.omega if omega_max is None else omega_max)
         self._build_filter(float(anti_alias_cutoff_hz))
+        # a bearing displacement no bounded motion reaches (Eqs. 21-22 at rest: the teeth
+        # deflected under the load; a vibro-impact motion stays of its order)
+        self.diverged_m = DIVERGED_M + DIVERGED_STATIC * float(
+            np.max(np.abs(self.static_state(0.0)[:TP])))
         self.sensor_rows = [i for i, c in enumerate(self.channels)
                             if c.endswith(('_disp', '_vel', '_accel'))]
 
@@ -571,8 +578,8 @@ def _chain_py(z0, e, j, u, omega, alpha, which, om1, om2, d, free, rows, a_nodes
     P_k (12 x 14) is the table propagator interpolated over the nodes j[k] .. j[k] + 3 with
     the weights u[k] (4,) for the speed omega[k] (the polynomial ``e[0] + w e[1] + w^2 e[2]``;
     a single table ``e[0]`` for one speed); for a split step (which[k] >= 0) the
-    exponentials of the two parts' balanced exponents om1, om2 act on the state (Taylor
-    series of degree 18, the balance ``d``); the free-flight ``free`` is used when the mesh
+    exponentials of the two parts' balanced exponents om1, om2 act on the state
+    (:func:`_taylor_py`, the balance ``d``); the free-flight ``free`` is used when the mesh
     force ``rows[k] . z[k]`` is negative.  z[k, 12] = 1.
 
     Contact events: when the force at the step's end node has the other sign, the step is
@@ -602,17 +609,7 @@ def _chain_py(z0, e, j, u, omega, alpha, which, om1, om2, d, free, rows, a_nodes
             for c in range(na):
                 v[c] = za[c] * d[c]
             for part in range(2):
-                om = om1[which[k]] if part == 0 else om2[which[k]]
-                for c in range(na):
-                    r[c] = v[c]
-                for m in range(18, 0, -1):             # Horner: v + om r / m
-                    for a in range(na):
-                        acc = 0.0
-                        for b in range(na):
-                            acc += om[a, b] * r[b]
-                        t[a] = acc
-                    for a in range(na):
-                        r[a] = v[a] + t[a] / m
+                _taylor(om1[which[k]] if part == 0 else om2[which[k]], 1.0, v, r, t)
                 for c in range(na):
                     v[c] = r[c]
             for c in range(nx):
@@ -684,18 +681,70 @@ def _chain_py(z0, e, j, u, omega, alpha, which, om1, om2, d, free, rows, a_nodes
 
 
 def _taylor_py(a, tau, v, r, t):
-    """Set r = expm(tau a) v by the Taylor series of degree 18 (Horner); t: scratch."""
+    """
+    Set r = expm(tau a) v by Taylor series of degree 18 (Horner); v is overwritten.
+
+    Scaled so that the series' argument has ||.||_inf <= 1 (Higham's scaling and
+    squaring): the series alone fails where damping makes h |lambda| >> 1 (a stiff
+    bearing damper on a light gear).  Up to 8 pieces, the series is applied to the
+    vector piece by piece (one piece: the plain series); beyond, the matrix of the
+    scaled series is squared (log2 of the norm squarings instead of as many pieces).
+    t: scratch.
+    """
     na = len(v)
-    for c in range(na):
-        r[c] = v[c]
-    for m in range(18, 0, -1):
+    norm = 0.0
+    for i in range(na):
+        row = 0.0
+        for b in range(na):
+            row += abs(a[i, b])
+        norm = max(norm, row)
+    pieces = max(1, int(math.ceil(abs(tau) * norm)))
+    if pieces > 8:
+        squarings = int(math.ceil(math.log2(pieces)))
+        x = a * (tau / 2.0 ** squarings)
+        m_out = np.eye(na)
+        tmp = np.empty((na, na))
+        for m in range(18, 0, -1):           # Horner: I + x (I + x/2 (I + x/3 ...))
+            for i in range(na):
+                for b in range(na):
+                    acc = 0.0
+                    for c in range(na):
+                        acc += x[i, c] * m_out[c, b]
+                    tmp[i, b] = acc / m
+            for i in range(na):
+                for b in range(na):
+                    m_out[i, b] = tmp[i, b] + (1.0 if i == b else 0.0)
+        for _ in range(squarings):
+            for i in range(na):
+                for b in range(na):
+                    acc = 0.0
+                    for c in range(na):
+                        acc += m_out[i, c] * m_out[c, b]
+                    tmp[i, b] = acc
+            for i in range(na):
+                for b in range(na):
+                    m_out[i, b] = tmp[i, b]
         for i in range(na):
             acc = 0.0
             for b in range(na):
-                acc += a[i, b] * r[b]
-            t[i] = acc
-        for i in range(na):
-            r[i] = v[i] + tau * t[i] / m
+                acc += m_out[i, b] * v[b]
+            r[i] = acc
+        return
+    step = tau / pieces
+    for piece in range(pieces):
+        if piece:
+            for c in range(na):
+                v[c] = r[c]
+        for c in range(na):
+            r[c] = v[c]
+        for m in range(18, 0, -1):
+            for i in range(na):
+                acc = 0.0
+                for b in range(na):
+                    acc += a[i, b] * r[b]
+                t[i] = acc
+            for i in range(na):
+                r[i] = v[i] + step * t[i] / m
 
 
 def _decimate_py(raw, fir, start, sub, out):
@@ -842,6 +891,10 @@ class SteppingStream:
         first = self._k
         z, phi, terms = model.integrate(self._z, first / model.sample_rate, n_steps,
                                         self.profile)
+        if not (np.all(np.isfinite(z[-1])) and np.max(np.abs(z[:, :TP])) < model.diverged_m):
+            raise UnstableModel(f'the stepped motion diverges near t = '
+                                f'{first / model.sample_rate:.3f} s (a bearing displacement '
+                                f'beyond {model.diverged_m:.3g} m or not finite)')
         sel = slice(0, n_steps, sub)
         t = np.arange(first, first + samples) / model.sample_rate
         self._blocks.append((model.outputs(z[sel], phi[sel], terms[sel]), phi[sel],

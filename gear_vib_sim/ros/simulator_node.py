@@ -67,6 +67,7 @@ from .parameters import (changes_of, check_changes, coerce_types, declare_specs,
 from ..physics.crack_growth import CrackGrowth
 from ..physics.equations import CHANNEL_UNITS, CHANNELS
 from ..physics.params import ALL_SPECS, ParameterError, SIMULATOR_SPECS, SPECS
+from ..physics.propagation import UnstableModel
 from ..physics.simulator import Simulator
 from ..physics.stepping import warm_up
 from ..physics.validation import check_buildable, check_channels, check_consistency
@@ -130,6 +131,8 @@ class SimulatorNode(Node):
         self._lock = threading.Lock()
         self._pending: dict[str, Any] = {}
         self._end_refused: list[float] | None = None
+        self._last_applied: tuple[dict, dict] | None = None   # (changes, values before)
+        self._diverged_model = None        # the last model whose stepped motion diverged
         self._future: Future | None = None
         self._in_flight: dict[str, Any] = {}
         self._realign_of = None
@@ -299,7 +302,11 @@ class SimulatorNode(Node):
         made = 0
         while self._produced + spm <= target and made < MAX_MESSAGES_PER_TICK:
             rpm = self._sim.nominal_rpm
-            block = self._sim.step(spm)
+            try:
+                block = self._sim.step(spm)
+            except UnstableModel as err:     # the stepped motion left every physical bound
+                self._diverged(err)
+                return False
             names = list(ALWAYS) + self._channels_out
             stamp = self._stamp(self._produced)
             labels, rows = layout.encode(block, CHANNEL_UNITS, names, stamp)
@@ -427,6 +434,7 @@ class SimulatorNode(Node):
                 self._submit()
                 return
             self._sim.apply(prepared)
+            self._last_applied = (dict(changes), dict(prepared.base))
             if '__channels__' in changes:
                 self._channels_out = list(changes['__channels__'])
             self._model_values.update({k: v for k, v in changes.items() if k in SPECS})
@@ -460,16 +468,7 @@ class SimulatorNode(Node):
             if self._sim.profile_done:
                 # a profile's end: do not try that end speed again (it holds the profile's)
                 self._end_refused = list(self._sim.params['speed_profile'])
-        back = []
-        for name in names:
-            if name == '__channels__':
-                back.append(Parameter('channels', Parameter.Type.STRING_ARRAY,
-                                      list(self._channels_out)))
-            elif name == 'speed_profile':
-                back.append(Parameter(name, Parameter.Type.DOUBLE_ARRAY,
-                                      [float(v) for v in self._sim.params[name]]))
-            elif name in self._sim.params:
-                back.append(Parameter(name, value=self._sim.params[name]))
+        back = self._as_parameters(names, self._sim.params, self._channels_out)
         if not back:
             return
         self._rolling_back = True
@@ -480,6 +479,48 @@ class SimulatorNode(Node):
         if not res.successful:
             self.get_logger().error(f'could not set the parameters back: {res.reason}')
         self._publish_fault_state()
+
+    @staticmethod
+    def _as_parameters(names, values: dict, channels: list[str]) -> list[Parameter]:
+        """Return rclpy Parameters of ``names`` with ``values`` ('__channels__': channels)."""
+        out = []
+        for name in names:
+            if name == '__channels__':
+                out.append(Parameter('channels', Parameter.Type.STRING_ARRAY, list(channels)))
+            elif name == 'speed_profile':
+                out.append(Parameter(name, Parameter.Type.DOUBLE_ARRAY,
+                                     [float(v) for v in values[name]]))
+            elif name in values:
+                out.append(Parameter(name, value=values[name]))
+        return out
+
+    def _diverged(self, err: Exception) -> None:
+        """
+        Handle a stepped motion that diverged: set the model's values back to the last ones.
+
+        The simulator has restarted from the quasi-static state.  The first time a model
+        diverges, every model parameter that differs from the values before its change is
+        set back (atomically, an ordinary update built like any; names set again since
+        keep their newer values), so that parameters and fault_state tell what runs.
+        """
+        first = self._diverged_model is not self._sim.model
+        self._diverged_model = self._sim.model
+        if not first:
+            self.get_logger().debug(f'{err}: restarted from the quasi-static state')
+            return
+        _, base = self._last_applied or ({}, {})
+        now = self._sim.params
+        with self._lock:
+            names = sorted(k for k in base if k in SPECS and base[k] != now[k]
+                           and k not in self._pending)
+        told = ', '.join(f'{k}={base[k]!r}' for k in names)
+        self.get_logger().error(f'{err}: restarted from the quasi-static state' +
+                                (f'; set back to {told}' if names else ''))
+        back = self._as_parameters(names, base, self._channels_out)
+        if back:
+            res = self.set_parameters_atomically(back)
+            if not res.successful:
+                self.get_logger().error(f'could not set the parameters back: {res.reason}')
 
     def _end_profile(self) -> None:
         """
