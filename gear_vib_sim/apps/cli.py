@@ -23,6 +23,8 @@ Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.ph
     gear-vib params [--markdown]
     gear-vib simulate [--params-file F] [-p name:=value ...] --duration S --out PATH ...
                       [--channels A,B] [--dtype float32] [--chunk-s S] [--t0-ns NS]
+    gear-vib dataset SPEC.yaml --out DIR [--workers N | --scheduler tcp://HOST:PORT]
+                     [--dry-run] [--quiet]
     gear-vib indicators FILE.npz [--channel C] [--baseline HEALTHY.npz] [--ser-harmonic H]
                         [--tsa-angle A] [--revs FIRST:END] [--json]
     gear-vib figures --out DIR [--update-doc FILE.md]
@@ -278,6 +280,55 @@ def _cmd_figures(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- dataset ----------------------------------------------------------------------------
+def _add_dataset_command(sub) -> None:
+    ds = sub.add_parser('dataset', help='a labelled data set: a sweep of runs from a spec, '
+                                        'on a dask cluster, with a Parquet manifest '
+                                        '(docs/datasets.md; needs the [dataset] extra)')
+    ds.add_argument('spec', metavar='SPEC.yaml', help='the sweep (config/dataset_example.yaml)')
+    ds.add_argument('--out', required=True, metavar='DIR',
+                    help='directory of the data set; a rerun into it does the missing runs')
+    where = ds.add_mutually_exclusive_group()
+    where.add_argument('--workers', type=int, default=None, metavar='N',
+                       help='worker processes of a local dask cluster (default: one per '
+                            'core); 0 runs the runs one after the other in this process')
+    where.add_argument('--scheduler', metavar='tcp://HOST:PORT',
+                       help='a running dask scheduler; DIR must be the same path on its '
+                            'workers')
+    ds.add_argument('--dry-run', action='store_true',
+                    help='check the spec and list its runs; write nothing')
+    ds.add_argument('--quiet', action='store_true', help='no progress bar, no news')
+    ds.set_defaults(func=_cmd_dataset)
+
+
+def _cmd_dataset(args: argparse.Namespace) -> int:
+    for var in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS'):
+        os.environ.setdefault(var, '1')        # before numpy loads, as the nodes do
+    try:
+        from .dataset.spec import load_spec
+        from .dataset.sweep import run_sweep
+    except ImportError as exc:
+        print(f'gear-vib dataset: {exc}; install the dataset extra: pip install '
+              "'gear_vib_sim[dataset]' (scripts/setup does)", file=sys.stderr)
+        return 1
+    spec = load_spec(args.spec)
+    if args.dry_run:
+        for run in spec.runs:
+            varied = {k: v for k, v in run.values.items()
+                      if any(v != r.values[k] for r in spec.runs)}
+            print(run.name, json.dumps({**varied, **run.labels}))
+        print(f'{len(spec.runs)} runs, formats {", ".join(spec.formats)}', file=sys.stderr)
+        return 0
+    log = (lambda line: None) if args.quiet else None
+    result = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler,
+                       progress=not args.quiet, log=log)
+    if not args.quiet:
+        print(f'gear-vib dataset: wrote {result.manifest}: {result.runs} runs, {result.ran} '
+              f'run now, {result.resumed} complete before, {result.failed} failed',
+              file=sys.stderr)
+    return 1 if result.failed else 0
+
+
 # -- ROS nodes --------------------------------------------------------------------------
 def _cmd_node(module: str) -> Command:
     def run(args: argparse.Namespace) -> int:
@@ -400,6 +451,8 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument('--compress', action='store_true', help='.npz: np.savez_compressed')
     sm.add_argument('--quiet', action='store_true')
     sm.set_defaults(func=_cmd_simulate)
+
+    _add_dataset_command(sub)
 
     ic = sub.add_parser('indicators', help='RMS, kurtosis, sidebands, ... of a recording')
     ic.add_argument('file', metavar='FILE.npz')

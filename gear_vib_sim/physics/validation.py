@@ -31,7 +31,7 @@ from .params import ParameterError
 from .stiffness import Crack
 
 __all__ = ['check_consistency', 'check_channels', 'check_anti_alias', 'check_buildable',
-           'check_profile']
+           'check_profile', 'COST_PARAMS']
 
 
 def check_consistency(values: Mapping[str, Any], changed: set[str] | None = None) -> GearPair:
@@ -115,6 +115,8 @@ _COST_PARAMS = frozenset({
     'pinion_mass_kg', 'gear_mass_kg', 'pinion_bearing_stiffness_n_per_m',
     'gear_bearing_stiffness_n_per_m', 'drive_bandwidth_hz', 'sample_rate_hz',
     'build_memory_mb', 'build_time_s', 'pinion_speed_rpm', 'speed_profile', 'channels'})
+COST_PARAMS = _COST_PARAMS
+"""The parameters :func:`check_buildable` depends on: two sets equal in these build alike."""
 
 
 def check_buildable(values: Mapping[str, Any], changed: set[str] | None = None,
