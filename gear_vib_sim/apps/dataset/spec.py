@@ -275,10 +275,12 @@ def _check_run(run: Run, n_channels: int, varied: Mapping[str, Any], built: dict
     values = run.values
     try:
         model = {k: v for k, v in values.items() if k != DURATION}
-        check_consistency(model, None)
+        # as the node at start-up: a rule over several parameters blames one given
+        given = {k for k, v in model.items() if v != ALL_SPECS[k].default} or None
+        check_consistency(model, given)
         key = json.dumps([model.get(k) for k in sorted(COST_PARAMS)], default=str)
         if key not in built:
-            check_buildable(model, None, n_channels)
+            check_buildable(model, given, n_channels)
             built[key] = True
     except ParameterError as err:
         raise ParameterError(err.name, f'{where}: {err.reason}') from None
