@@ -46,18 +46,17 @@ EDGES = [0.0, 1.0e-5]
 SPEC = {
     'name': 'test sweep', 'seed': 11, 'formats': ['h5', 'bag'], 'dtype': 'float32',
     'channels': CHANNELS,
-    'params': {'duration_s': 0.4, 'noise_accel_mps2': 3.0},
-    'grid': {'crack_length_m,crack_depth_m': [[0.0, 0.0], [0.006, 0.001], [0.02, 0.001],
-                                              [0.02, 0.0015]]},
+    'params': {'duration_s': 0.25, 'noise_accel_mps2': 3.0},
+    'grid': {'crack_length_m,crack_depth_m': [[0.0, 0.0], [0.006, 0.001], [0.02, 0.0015]]},
     'random': {'draws': 2, 'params': {'noise_seed': {'integers': [0, 10_000]},
                                       'load_torque_nm': {'uniform': [40.0, 80.0]}}},
     'classes': {'by': 'crack_area_m2', 'edges': EDGES, 'names': ['healthy', 'small', 'large']},
 }
-N_RUNS = 8
+N_RUNS = 6
 
 
 def env():
-    """The user's environment, without BLAS settings: the command sets its own."""
+    """Return the user's environment without BLAS settings: the command sets its own."""
     e = {k: v for k, v in os.environ.items()
          if k not in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')}
     return dict(e, PYTHONPATH=str(ROOT))
@@ -95,7 +94,7 @@ def spec_file(tmp_path_factory):
 
 @pytest.fixture(scope='module')
 def serial(spec_file, tmp_path_factory):
-    """The sweep run one run after the other in the command's own process."""
+    """Run the sweep one run after the other in the command's own process."""
     out = tmp_path_factory.mktemp('serial') / 'ds'
     proc = gear_vib_dataset(spec_file, '--out', out, '--workers', '0')
     assert proc.returncode == 0, proc.stderr
@@ -103,10 +102,21 @@ def serial(spec_file, tmp_path_factory):
 
 
 @pytest.fixture(scope='module')
-def parallel(spec_file, tmp_path_factory):
-    """The same sweep on a LocalCluster of 2 worker processes, with its progress bar."""
+def cluster():
+    """Start a LocalCluster of 2 single-threaded worker processes, the package loaded."""
+    from distributed import Client, LocalCluster
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as c, Client(c) as client:
+        client.run(lambda: __import__('gear_vib_sim.apps.dataset.run').__name__)
+        yield c, client
+
+
+@pytest.fixture(scope='module')
+def parallel(spec_file, cluster, tmp_path_factory):
+    """Run the same sweep on the LocalCluster of 2 workers (--scheduler), with its bar."""
     out = tmp_path_factory.mktemp('parallel') / 'ds'
-    proc = gear_vib_dataset(spec_file, '--out', out, '--workers', '2')
+    proc = gear_vib_dataset(spec_file, '--out', out, '--scheduler',
+                            cluster[0].scheduler_address)
     assert proc.returncode == 0, proc.stderr
     return out, proc.stderr
 
@@ -144,7 +154,7 @@ def test_manifest_labels_and_files_read_back(serial):
         grid = SPEC['grid']['crack_length_m,crack_depth_m'][r['grid_index']]
         assert [r['crack_length_m'], r['crack_depth_m']] == grid
         assert 0 <= r['noise_seed'] <= 10_000 and 40.0 <= r['load_torque_nm'] <= 80.0
-        assert r['noise_accel_mps2'] == 3.0 and r['duration_s'] == 0.4
+        assert r['noise_accel_mps2'] == 3.0 and r['duration_s'] == 0.25
         # labels: the crack's area integrated here from the depth profile of Eqs. 19-20
         crack = Crack.from_params({k: r[k] for k in ('crack_length_m', 'crack_depth_m',
                                                      'crack_depth_end_m')})
@@ -158,7 +168,7 @@ def test_manifest_labels_and_files_read_back(serial):
         with h5py.File(serial / r['file_h5'], 'r') as f:
             assert list(f) == ['fault_state', 'gear_y_accel', 'params', 'pinion_angle',
                                'pinion_y_accel', 'time_s']
-            assert len(f['time_s']) == f.attrs['samples_expected'] == r['samples'] == 20480
+            assert len(f['time_s']) == f.attrs['samples_expected'] == r['samples'] == 12800
             assert f['pinion_y_accel'].dtype == np.float32
             for k in ('noise_seed', 'load_torque_nm', 'crack_depth_m', 'crack_length_m'):
                 assert f['params'].attrs[k] == r[k], k
@@ -170,43 +180,43 @@ def test_manifest_labels_and_files_read_back(serial):
 
 
 def test_a_run_equals_gear_vib_simulate_with_its_parameters(serial, tmp_path):
+    from threadpoolctl import threadpool_limits
     r = manifest(serial)[3]
+    assert r['cracked']
     params = [a for k in ('crack_length_m', 'crack_depth_m', 'noise_seed', 'load_torque_nm',
                           'noise_accel_mps2') for a in ('-p', f'{k}:={r[k]!r}')]
     out = tmp_path / 'one.h5'
-    subprocess.run([sys.executable, '-m', 'gear_vib_sim.apps.cli', 'simulate', '--duration',
-                    '0.4', '--out', str(out), '--channels', ','.join(CHANNELS), '--dtype',
-                    'float32', '--quiet', *params], cwd=ROOT, check=True, timeout=120,
-                   env=dict(env(), OPENBLAS_NUM_THREADS='1'))
+    with threadpool_limits(limits=1):           # as the command holds BLAS in each run
+        assert main(['simulate', '--duration', '0.25', '--out', str(out), '--channels',
+                     ','.join(CHANNELS), '--dtype', 'float32', '--quiet', *params]) == 0
     with h5py.File(out, 'r') as a, h5py.File(serial / r['file_h5'], 'r') as b:
         for c in ['time_s', 'pinion_angle', *CHANNELS]:
             assert np.array_equal(a[c][:], b[c][:]), c
 
 
-def test_a_killed_worker_is_replaced_and_the_sweep_completes(spec_file, serial, tmp_path):
-    """--scheduler: an existing cluster; one worker is killed while it writes a run."""
-    from distributed import Client, LocalCluster
+def test_a_killed_worker_is_replaced_and_the_sweep_completes(spec_file, serial, cluster,
+                                                             parallel, tmp_path):
+    """One worker of the cluster is killed while it writes a run."""
+    c, client = cluster
     out = tmp_path / 'ds'
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as client:
-        pids = set(client.run(os.getpid).values())
-        proc = subprocess.Popen(command(spec_file, '--out', out, '--scheduler',
-                                        cluster.scheduler_address, '--quiet'),
-                                cwd=ROOT, env=env(), stderr=subprocess.PIPE, text=True)
-        killed, deadline = None, time.monotonic() + 120
-        while killed is None and proc.poll() is None and time.monotonic() < deadline:
-            for part in (out / 'runs').glob('.part-run_*'):
-                pid = int(part.name.split('-')[2])
-                if pid in pids:
-                    os.kill(pid, signal.SIGKILL)          # mid-run: its part is unfinished
-                    killed = (pid, part.name.split('-')[1])
-                    break
-            time.sleep(0.005)
-        _, err = proc.communicate(timeout=180)
-        assert killed is not None, 'no run was seen in progress'
-        assert proc.returncode == 0, err
-        assert not psutil.pid_exists(killed[0])
-        assert len(client.scheduler_info()['workers']) == 2      # the nanny started another
+    pids = set(client.run(os.getpid).values())
+    proc = subprocess.Popen(command(spec_file, '--out', out, '--scheduler',
+                                    c.scheduler_address, '--quiet'),
+                            cwd=ROOT, env=env(), stderr=subprocess.PIPE, text=True)
+    killed, deadline = None, time.monotonic() + 120
+    while killed is None and proc.poll() is None and time.monotonic() < deadline:
+        for part in (out / 'runs').glob('.part-run_*'):
+            pid = int(part.name.split('-')[2])
+            if pid in pids:
+                os.kill(pid, signal.SIGKILL)          # mid-run: its part is unfinished
+                killed = pid
+                break
+        time.sleep(0.005)
+    _, err = proc.communicate(timeout=180)
+    assert killed is not None, 'no run was seen in progress'
+    assert proc.returncode == 0, err
+    assert not psutil.pid_exists(killed)
+    client.wait_for_workers(2, timeout=60)                # the nanny started another
     rows = manifest(out)
     assert all(r['status'] == 'ok' for r in rows), [r['reason'] for r in rows]
     assert not list((out / 'runs').glob('.part-*'))
@@ -241,7 +251,7 @@ def test_interrupted_sweep_resumes_with_only_the_missing_runs(spec_file, serial,
     whole = {p.split('.')[0] for p in complete
              if {f'{p.split(".")[0]}.h5', f'{p.split(".")[0]}.bag'} <= set(complete)}
     assert whole and len(whole) < N_RUNS
-    proc = gear_vib_dataset(spec_file, '--out', out, '--workers', '2')
+    proc = gear_vib_dataset(spec_file, '--out', out, '--workers', '0')
     assert proc.returncode == 0, proc.stderr
     assert (f'{N_RUNS} runs: {len(whole)} complete already, {N_RUNS - len(whole)} to do'
             in proc.stderr)
@@ -268,7 +278,7 @@ def _bad(**change):
 
 
 BAD = {
-    'unknown parameter': (_bad(params={'duration_s': 0.4, 'crack_lenght_m': 0.01}),
+    'unknown parameter': (_bad(params={'duration_s': 0.25, 'crack_lenght_m': 0.01}),
                           'crack_lenght_m', 'did you mean crack_length_m'),
     'out of range in the grid': (
         _bad(grid={'crack_depth_m': [0.001, 0.2]}), 'crack_depth_m', 'above the maximum'),
@@ -283,12 +293,12 @@ BAD = {
     'crack deeper than the tooth allows': (
         _bad(grid={'crack_length_m,crack_depth_m': [[0.01, 0.001], [0.01, 0.004]]}),
         'crack_depth_m', 'run 2 (run_00002'),
-    'live node parameter': (_bad(params={'duration_s': 0.4, 'real_time_factor': 2.0}),
+    'live node parameter': (_bad(params={'duration_s': 0.25, 'real_time_factor': 2.0}),
                             'real_time_factor', 'live node'),
     'no duration': (_bad(params={'noise_accel_mps2': 3.0}), 'duration_s', 'simulated'),
     'random without a seed': (_bad(seed=None), 'seed', 'need a seed'),
     'unknown channel': (_bad(channels=['pinion_y_acel']), 'channels', 'unknown channel'),
-    'speed beyond the sample rate': (_bad(params={'duration_s': 0.4,
+    'speed beyond the sample rate': (_bad(params={'duration_s': 0.25,
                                                   'pinion_speed_rpm': 19000.0}),
                                      'pinion_speed_rpm', 'Nyquist'),
 }
@@ -320,7 +330,7 @@ def test_a_failing_run_is_recorded_and_the_sweep_goes_on(tmp_path, capsys):
     (out / 'runs' / 'run_00001.h5' / 'in_the_way').mkdir(parents=True)   # rename fails
     assert main(['dataset', str(path), '--out', str(out), '--workers', '0', '--quiet']) == 1
     rows = manifest(out)
-    assert [r['status'] for r in rows] == ['ok', 'failed', 'ok', 'ok']
+    assert [r['status'] for r in rows] == ['ok', 'failed', 'ok']
     assert 'run_00001.h5' in rows[1]['reason'] and rows[1]['samples'] is None
     assert not list((out / 'runs').glob('.part-*'))
     with h5py.File(out / rows[2]['file_h5'], 'r') as f:

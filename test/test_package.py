@@ -147,9 +147,11 @@ def test_package_xml_declares_every_dependency_and_only_those():
     used |= imports_of(ROOT / 'launch' / 'gear_vib_demo.launch.py') & ROS_MODULES
     want = {ROS_KEYS[m] for m in used} | {'ros2launch', 'python3-numpy', 'python3-scipy',
                                           'python3-yaml', 'python3-numba'}
-    # third-party modules with a rosdep key (rosbags and mcap have none: pip extra only)
-    if any('h5py' in imports_of(f) for f in modules()):
-        want.add('python3-h5py')
+    # third-party modules with a rosdep key (rosbags, mcap, dask, pyarrow and threadpoolctl
+    # have none: pip extras only)
+    for module, key in (('h5py', 'python3-h5py'), ('tqdm', 'python3-tqdm')):
+        if any(module in imports_of(f) for f in modules()):
+            want.add(key)
     assert deps == want, f'missing {want - deps}, unused {deps - want}'
     tests = {e.text for e in root.findall('test_depend')}
     assert {'ament_copyright', 'ament_flake8', 'ament_pep257', 'python3-pytest'} <= tests

@@ -141,7 +141,8 @@ def _on_dask(tasks, workers: int, scheduler: str | None, done: Callable[[dict], 
             client.wait_for_workers(1, timeout=60)
         except TimeoutError:
             client.close()
-            raise ParameterError('--scheduler', f'{scheduler} has no worker (waited 60 s)') from None
+            raise ParameterError('--scheduler',
+                                 f'{scheduler} has no worker (waited 60 s)') from None
         log(f'on the cluster at {scheduler} '
             f'({len(client.scheduler_info()["workers"])} workers)')
     else:
