@@ -128,7 +128,7 @@ def test_two_workers_give_the_serial_files_bit_for_bit(serial, parallel):
     assert digests(out) == ref
     # the runs differ from each other (a comparison of eight copies would prove nothing)
     assert len({d for p, d in ref.items() if p.endswith('.h5')}) == N_RUNS
-    keep = ('elapsed_s', 'worker')
+    keep = ('elapsed_s', 'cpu_s', 'worker')
     strip = [{k: v for k, v in r.items() if k not in keep} for r in manifest(serial)]
     assert strip == [{k: v for k, v in r.items() if k not in keep} for r in manifest(out)]
 

@@ -22,7 +22,8 @@ metadata; pandas (``pd.read_parquet``), polars, dask and pyarrow read it as it i
 Columns, in order: ``run``, ``name``, ``status`` ('ok' or 'failed'), ``reason`` (why a
 run failed, '' otherwise), ``resumed`` (its files were complete before this sweep
 started, so it was not run again), ``file_<format>`` (paths relative to the data set's
-directory), ``samples``, ``elapsed_s``, ``worker``, the labels (``cracked``,
+directory), ``samples``, ``elapsed_s`` and ``cpu_s`` (wall and CPU seconds of the run),
+``worker`` (host:pid), the labels (``cracked``,
 ``crack_area_m2``, ``severity`` if the spec has classes), ``grid_index``, ``draw_index``,
 then every run parameter (:data:`.spec.RUN_PARAMS`).
 """
@@ -56,7 +57,8 @@ def manifest_schema(spec: Spec):
     fields = [('run', pa.int64()), ('name', pa.string()), ('status', pa.string()),
               ('reason', pa.string()), ('resumed', pa.bool_())]
     fields += [(f'file_{f}', pa.string()) for f in spec.formats]
-    fields += [('samples', pa.int64()), ('elapsed_s', pa.float64()), ('worker', pa.string()),
+    fields += [('samples', pa.int64()), ('elapsed_s', pa.float64()), ('cpu_s', pa.float64()),
+               ('worker', pa.string()),
                ('cracked', pa.bool_()), ('crack_area_m2', pa.float64())]
     if spec.classes is not None:
         fields.append(('severity', pa.string()))
@@ -89,7 +91,7 @@ def write_manifest(path: str | Path, spec: Spec, outcomes: Mapping[int, Mapping[
                'reason': o.get('reason', ''), 'resumed': bool(o.get('resumed', False)),
                **{f'file_{f}': p for f, p in files[run.index].items()},
                'samples': o.get('samples'), 'elapsed_s': o.get('elapsed_s'),
-               'worker': o.get('worker'), **run.labels,
+               'cpu_s': o.get('cpu_s'), 'worker': o.get('worker'), **run.labels,
                'grid_index': run.grid_index, 'draw_index': run.draw_index, **run.values}
         rows.append(row)
     table = pa.Table.from_pylist(rows, schema=manifest_schema(spec))

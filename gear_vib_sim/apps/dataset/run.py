@@ -85,11 +85,12 @@ def execute(task: Mapping[str, Any]) -> dict[str, Any]:
 
     ``task``: ``index``, ``name``, ``values`` (the run's parameters), ``formats``,
     ``channels``, ``dtype``, ``chunk_s``, ``out_dir``.  Returns a small dict (``index``,
-    ``status`` 'ok' or 'failed', ``reason``, ``elapsed_s``, ``samples``, ``worker``): no
+    ``status`` 'ok' or 'failed', ``reason``, ``elapsed_s``, ``cpu_s`` (of the whole worker
+    process meanwhile), ``samples``, ``worker``): no
     sample goes back to the caller, the files are the result.
     """
     from threadpoolctl import threadpool_limits
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     finals = output_paths(task['out_dir'], task['name'], task['formats'])
     part = (Path(task['out_dir']) / RUNS
             / f'{PART}{task["name"]}-{os.getpid()}-{uuid.uuid4().hex[:8]}')
@@ -111,4 +112,5 @@ def execute(task: Mapping[str, Any]) -> dict[str, Any]:
         shutil.rmtree(part, ignore_errors=True)
         out.update(status='failed', reason=_reason(exc))
     out['elapsed_s'] = time.perf_counter() - start
+    out['cpu_s'] = time.process_time() - cpu
     return out

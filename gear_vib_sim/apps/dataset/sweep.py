@@ -146,9 +146,12 @@ def _on_dask(tasks, workers: int, scheduler: str | None, done: Callable[[dict], 
         log(f'on the cluster at {scheduler} '
             f'({len(client.scheduler_info()["workers"])} workers)')
     else:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR,
-                               env=dict(BLAS_ENV))
+        import dask
+        # no statistical profiler in the workers: it samples the run's thread every 10 ms
+        with dask.config.set({'distributed.worker.profile.enabled': False}):
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR,
+                                   env=dict(BLAS_ENV))
         client = Client(cluster)
         log(f'on a LocalCluster of {workers} worker processes')
     token = uuid.uuid4().hex[:8]
@@ -219,6 +222,7 @@ def run_sweep(spec: Spec, out_dir: str | Path, *, workers: int | None = None,
                 old = before.get(run.name, {})
                 outcomes[run.index] = {'status': 'ok', 'resumed': True, 'samples': samples,
                                        'elapsed_s': old.get('elapsed_s'),
+                                       'cpu_s': old.get('cpu_s'),
                                        'worker': old.get('worker')}
             else:
                 tasks.append({'index': run.index, 'name': run.name, 'values': run.values,
