@@ -147,8 +147,11 @@ def _on_dask(tasks, workers: int, scheduler: str | None, done: Callable[[dict], 
             f'({len(client.scheduler_info()["workers"])} workers)')
     else:
         import dask
-        # no statistical profiler in the workers: it samples the run's thread every 10 ms
-        with dask.config.set({'distributed.worker.profile.enabled': False}):
+        # no statistical profiler in the workers (it samples the run's thread every 10 ms),
+        # and not dask's MALLOC_TRIM_THRESHOLD_: set, it turns off glibc's adaptive mmap
+        # threshold, every large array is mapped afresh, and a run takes 60 % more CPU
+        with dask.config.set({'distributed.worker.profile.enabled': False,
+                              'distributed.nanny.pre-spawn-environ': dict(BLAS_ENV)}):
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    dashboard_address=None, silence_logs=logging.ERROR,
                                    env=dict(BLAS_ENV))
