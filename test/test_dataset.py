@@ -335,3 +335,21 @@ def test_a_failing_run_is_recorded_and_the_sweep_goes_on(tmp_path, capsys):
     assert not list((out / 'runs').glob('.part-*'))
     with h5py.File(out / rows[2]['file_h5'], 'r') as f:
         assert len(f['time_s']) == f.attrs['samples_expected'] == 5120
+    # the directory now belongs to this spec: another one is refused, nothing run
+    spec['params']['duration_s'] = 0.2
+    write_spec(path, spec)
+    before = digests(out)
+    assert main(['dataset', str(path), '--out', str(out), '--workers', '0', '--quiet']) == 2
+    err = capsys.readouterr().err
+    assert 'invalid parameter --out:' in err and 'another spec' in err, err
+    assert digests(out) == before
+
+
+def test_dry_run_lists_the_runs_and_writes_nothing(spec_file, tmp_path, capsys):
+    out = tmp_path / 'ds'
+    assert main(['dataset', str(spec_file), '--out', str(out), '--dry-run']) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == [f'run_{i:05d}' for i in range(N_RUNS)]
+    first = json.loads(lines[0].split(' ', 1)[1])
+    assert first['cracked'] is False and first['severity'] == 'healthy'
+    assert not out.exists()
