@@ -21,15 +21,18 @@ Writes one spec of 40 runs (5 cracks x 2 speeds x 4 seeded draws of noise seed a
 the simulator node's 8 channels at 51.2 kHz, HDF5 in float32) and runs it twice in the
 same invocation, each time as a user would, the whole ``gear-vib dataset`` process timed:
 serially (``--workers 0``, the baseline) and on a LocalCluster of ``--workers`` worker
-processes.  Prints the wall time and the speed-up, the mean wall and CPU
-time of one run where it ran (the manifest's ``elapsed_s``, ``cpu_s``), and the overhead
-per run: the core-seconds a sweep holds beyond its runs' own time (process and cluster
-start-up, scheduling, idle cores at the end), divided by the number of runs.  Checks that both sweeps wrote the same bytes.
+processes.  Prints per sweep the wall time and the speed-up, the CPU seconds of the whole
+process tree, the mean wall and CPU seconds of one run where it ran (the manifest's
+``elapsed_s`` and ``cpu_s``), and two overheads per run: the CPU seconds the sweep spends
+beyond its runs (process and cluster start-up, imports, scheduling) and the core-seconds
+it holds beyond them (the same plus cores idle while the last runs end), each divided by
+the number of runs.  Checks that both sweeps wrote the same bytes.
 """
 import argparse
 import hashlib
 import os
 from pathlib import Path
+import resource
 import subprocess
 import sys
 import tempfile
@@ -53,17 +56,21 @@ def spec(duration_s: float) -> dict:
     }
 
 
-def sweep(spec_path: Path, out: Path, workers: int) -> tuple[float, float, float, int]:
-    """Return (wall s, runs' own wall s, runs' own CPU s, runs) of one whole process."""
+def sweep(spec_path: Path, out: Path, workers: int) -> dict:
+    """Run one whole gear-vib dataset process; return its times (see the module docstring)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.monotonic()
     subprocess.run([sys.executable, '-m', 'gear_vib_sim.apps.cli', 'dataset', str(spec_path),
                     '--out', str(out), '--workers', str(workers), '--quiet'], cwd=ROOT,
                    check=True, env=dict(os.environ, PYTHONPATH=str(ROOT)))
     wall = time.monotonic() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)    # the workers are waited for
     rows = pq.read_table(out / 'manifest.parquet').to_pylist()
     assert all(r['status'] == 'ok' for r in rows)
-    return (wall, sum(r['elapsed_s'] for r in rows), sum(r['cpu_s'] for r in rows),
-            len(rows))
+    return {'wall': wall, 'runs': len(rows),
+            'cpu': after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime,
+            'run_wall': sum(r['elapsed_s'] for r in rows),
+            'run_cpu': sum(r['cpu_s'] for r in rows)}
 
 
 def digest(out: Path) -> str:
@@ -85,15 +92,16 @@ def main() -> int:
         serial = sweep(path, d / 'serial', 0)
         cluster = sweep(path, d / 'cluster', args.workers)
         same = digest(d / 'serial') == digest(d / 'cluster')
-    n = serial[3]
+    n = serial['runs']
     print(f'{n} runs of {args.duration:g} simulated s, 8 channels at 51.2 kHz, HDF5 float32')
-    print(f"{'sweep':26s} {'wall s':>7s} {'speed-up':>8s} {'s per run':>9s} "
-          f"{'run wall s':>10s} {'run CPU s':>9s} {'overhead s/run':>14s}")
-    for name, (wall, own, cpu, _), cores in (('serial (--workers 0)', serial, 1),
-                                             (f'LocalCluster, {args.workers} workers',
-                                              cluster, args.workers)):
-        print(f'{name:26s} {wall:7.1f} {serial[0] / wall:8.2f} {wall / n:9.3f} '
-              f'{own / n:10.3f} {cpu / n:9.3f} {(cores * wall - own) / n:14.3f}')
+    print(f"{'sweep':26s} {'wall s':>6s} {'speed-up':>8s} {'CPU s':>6s} {'run wall s':>10s} "
+          f"{'run CPU s':>9s} {'overhead CPU s/run':>18s} {'core-s/run':>10s}")
+    for name, r, cores in (('serial (--workers 0)', serial, 1),
+                           (f'LocalCluster, {args.workers} workers', cluster, args.workers)):
+        print(f"{name:26s} {r['wall']:6.1f} {serial['wall'] / r['wall']:8.2f} "
+              f"{r['cpu']:6.1f} {r['run_wall'] / n:10.3f} {r['run_cpu'] / n:9.3f} "
+              f"{(r['cpu'] - r['run_cpu']) / n:18.3f} "
+              f"{(cores * r['wall'] - r['run_wall']) / n:10.3f}")
     print(f'same bytes in both: {same}')
     return 0 if same else 1
 

@@ -320,8 +320,13 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
         print(f'{len(spec.runs)} runs, formats {", ".join(spec.formats)}', file=sys.stderr)
         return 0
     log = (lambda line: None) if args.quiet else None
-    result = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler,
-                       progress=not args.quiet, log=log)
+    try:
+        result = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler,
+                           progress=not args.quiet, log=log)
+    except KeyboardInterrupt:
+        print('\ngear-vib dataset: interrupted; the same command again does the runs not '
+              'yet complete', file=sys.stderr)
+        return 130
     if not args.quiet:
         print(f'gear-vib dataset: wrote {result.manifest}: {result.runs} runs, {result.ran} '
               f'run now, {result.resumed} complete before, {result.failed} failed',

@@ -150,8 +150,13 @@ def _on_dask(tasks, workers: int, scheduler: str | None, done: Callable[[dict], 
         # no statistical profiler in the workers (it samples the run's thread every 10 ms),
         # and not dask's MALLOC_TRIM_THRESHOLD_: set, it turns off glibc's adaptive mmap
         # threshold, every large array is mapped afresh, and a run takes 60 % more CPU
+        # (and fewer wake-ups of the worker's event loop, which compete with the run for
+        # the interpreter lock)
         with dask.config.set({'distributed.worker.profile.enabled': False,
-                              'distributed.nanny.pre-spawn-environ': dict(BLAS_ENV)}):
+                              'distributed.nanny.pre-spawn-environ': dict(BLAS_ENV),
+                              'distributed.admin.tick.interval': '1s',
+                              'distributed.admin.system-monitor.interval': '2s',
+                              'distributed.worker.memory.monitor-interval': '1s'}):
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    dashboard_address=None, silence_logs=logging.ERROR,
                                    env=dict(BLAS_ENV))
