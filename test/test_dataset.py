@@ -229,7 +229,7 @@ def test_interrupted_sweep_resumes_with_only_the_missing_runs(spec_file, serial,
                             cwd=ROOT, env=env())
     done, deadline = [], time.monotonic() + 120
     while len(done) < 2 and proc.poll() is None and time.monotonic() < deadline:
-        done = list((out / 'runs').glob('run_*.h5'))
+        done = list((out / 'runs').glob('run_*.bag'))     # a run's bag is renamed last
         time.sleep(0.005)
     children = psutil.Process(proc.pid).children(recursive=True)
     os.kill(proc.pid, signal.SIGKILL)
