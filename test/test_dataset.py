@@ -298,6 +298,7 @@ BAD = {
     'no duration': (_bad(params={'noise_accel_mps2': 3.0}), 'duration_s', 'simulated'),
     'random without a seed': (_bad(seed=None), 'seed', 'need a seed'),
     'unknown channel': (_bad(channels=['pinion_y_acel']), 'channels', 'unknown channel'),
+    'unknown key': (dict(_bad(), grids={'noise_seed': [1, 2]}), 'grids', 'did you mean grid'),
     'speed beyond the sample rate': (_bad(params={'duration_s': 0.25,
                                                   'pinion_speed_rpm': 19000.0}),
                                      'pinion_speed_rpm', 'Nyquist'),
@@ -353,3 +354,12 @@ def test_dry_run_lists_the_runs_and_writes_nothing(spec_file, tmp_path, capsys):
     first = json.loads(lines[0].split(' ', 1)[1])
     assert first['cracked'] is False and first['severity'] == 'healthy'
     assert not out.exists()
+
+
+def test_the_example_spec_is_valid_with_every_class():
+    from gear_vib_sim.apps.dataset import load_spec
+    spec = load_spec(ROOT / 'config' / 'dataset_example.yaml')
+    assert len(spec.runs) == 36
+    assert {r.labels['severity'] for r in spec.runs} == {'healthy', 'incipient', 'moderate',
+                                                         'severe'}
+    assert len({r.values['noise_seed'] for r in spec.runs}) == 36
