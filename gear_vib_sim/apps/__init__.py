@@ -18,7 +18,8 @@ Applications on top of the core and the ROS layer.
 ``gear-vib`` (:mod:`.cli`): ``main``; the live demo (:mod:`.demo`): ``Demo``; recordings
 (:mod:`.recording`): ``Recording``, ``save_recording``, ``load_recording``; the indicator
 report of a recording (:mod:`.report`): ``indicator_report``; the paper's figures
-(:mod:`.figures`, needs matplotlib): ``make_figures``.
+(:mod:`.figures`, needs matplotlib): ``make_figures``.  Labelled data sets, sweeps on
+dask.distributed: the subpackage :mod:`.dataset` (``gear-vib dataset``).
 """
 from .._lazy import lazy_exports
 
