@@ -29,6 +29,8 @@ Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.ph
     gear-vib simulator [--ros-args ...]
     gear-vib monitor [--ros-args ...]
     gear-vib demo [--duration S] [--real-time-factor R]
+    gear-vib record --out DIR [--namespace NS] [--topics A,B] [--duration S]
+    gear-vib play BAG [--rate R] [--clock [HZ]] [--topics A,B] [--start-offset S] [--loop]
 """
 from __future__ import annotations
 
@@ -358,6 +360,57 @@ def _cmd_params(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- record / play (ROS 2 bags on a live graph) -----------------------------------------
+def _cmd_bag(module: str) -> Command:
+    def run(args: argparse.Namespace) -> int:
+        import importlib
+        try:
+            mod = importlib.import_module(f'gear_vib_sim.apps.{module}')
+        except ImportError as exc:
+            print(f'gear-vib: the ROS 2 client library or rosbags is missing ({exc}); '
+                  "install the ros and data extras: pip install 'gear_vib_sim[ros,data]' "
+                  '(scripts/setup does)', file=sys.stderr)
+            return 1
+        return mod.run(args)
+    return run
+
+
+def _add_bag_commands(sub: Any) -> None:
+    rec = sub.add_parser('record', help='record live topics into a ROS 2 bag (MCAP), as '
+                                        'ros2 bag record does (needs the [ros] extra)')
+    rec.add_argument('--out', required=True, metavar='DIR', help='new bag directory')
+    rec.add_argument('--namespace', default='', metavar='NS',
+                     help='namespace that relative topic names are resolved in')
+    rec.add_argument('--topics', default='', metavar='A,B,...',
+                     help='topics to record (default: vibration,fault_state,/diagnostics,'
+                          'alarm)')
+    rec.add_argument('--duration', type=float, default=None, metavar='S',
+                     help='stop S seconds after the first message (default: at Ctrl-C)')
+    rec.add_argument('--quiet', action='store_true')
+    rec.add_argument('--ros-args', dest='ros_args', nargs=argparse.REMAINDER, default=[],
+                     type=str, help='arguments for ROS, e.g. --ros-args -p use_sim_time:=true')
+    rec.set_defaults(func=_cmd_bag('record'))
+
+    pl = sub.add_parser('play', help='publish a ROS 2 bag at its recorded rate, as ros2 bag '
+                                     'play does (needs the [ros] extra)')
+    pl.add_argument('bag', metavar='BAG', help='bag directory (with metadata.yaml)')
+    pl.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1)')
+    pl.add_argument('--clock', type=float, nargs='?', const=40.0, default=None,
+                    metavar='HZ', help='publish /clock at HZ (default 40) with the bag time')
+    pl.add_argument('--topics', default='', metavar='A,B,...',
+                    help='play only these topics (default: all)')
+    pl.add_argument('--start-offset', type=float, default=0.0, metavar='S',
+                    help="start S seconds after the bag's first message")
+    pl.add_argument('--delay', type=float, default=0.0, metavar='S',
+                    help='wait S seconds before the first message (subscribers discover '
+                         'the publishers meanwhile)')
+    pl.add_argument('--loop', action='store_true', help='play again from the start')
+    pl.add_argument('--quiet', action='store_true')
+    pl.add_argument('--ros-args', dest='ros_args', nargs=argparse.REMAINDER, default=[],
+                    type=str)
+    pl.set_defaults(func=_cmd_bag('play'))
+
+
 # -- entry point ------------------------------------------------------------------------
 
 
@@ -460,6 +513,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the model's parameters (default), or every parameter a node "
                          'declares')
     pa.set_defaults(func=_cmd_params)
+    _add_bag_commands(sub)
     return parser
 
 
