@@ -161,6 +161,6 @@ def run(args: Any) -> int:
     finally:
         reader.close()
     if not args.quiet:
-        print('gear-vib play: published ' + (', '.join(f'{t} {n}' for t, n in counts.items())
-                                              or 'no message'), file=sys.stderr)
+        done = ', '.join(f'{t} {n}' for t, n in counts.items()) or 'no message'
+        print(f'gear-vib play: published {done}', file=sys.stderr)
     return code
