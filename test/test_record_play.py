@@ -310,3 +310,101 @@ def test_recorded_qos_is_the_publishers_offer(round_trip):
         profiles = yaml.safe_load(text)
         assert profiles and all((p['reliability'], p['durability']) == (rel, dur)
                                 for p in profiles), (name, profiles)
+
+
+def raw_messages(path: Path) -> dict[str, list[tuple[int, bytes]]]:
+    out: dict[str, list] = {}
+    with Reader(path) as reader:
+        for c, t, raw in reader.messages():
+            out.setdefault(c.topic, []).append((t, bytes(raw)))
+    return out
+
+
+def offered(path: Path) -> dict[str, list[tuple[int, int]]]:
+    """{topic: [(reliability, durability)]} of metadata.yaml."""
+    meta = yaml.safe_load((path / 'metadata.yaml').read_text())
+    return {t['topic_metadata']['name']: [(p['reliability'], p['durability']) for p in
+                                          yaml.safe_load(t['topic_metadata']
+                                                         ['offered_qos_profiles'])]
+            for t in meta['rosbag2_bagfile_information']['topics_with_message_count']}
+
+
+def test_play_rate_and_qos_recorded_back_byte_for_byte(tmp_path):
+    """
+    A simulate bag played at --rate 2 and recorded: same bytes, half the span, its QoS.
+
+    The span's tolerance (10 % of the halved span) is the wall-clock scheduling of two
+    Python processes on a shared machine; the bytes and the QoS are exact.  A second
+    recorder with ``--duration 0.5`` ends by itself with a complete bag.
+    """
+    src, rec_all, rec_short = tmp_path / 'src', tmp_path / 'all', tmp_path / 'short'
+    done = subprocess.run([sys.executable, '-m', 'gear_vib_sim.apps.cli', 'simulate',
+                           '--duration', '2', '--out', str(src), '--channels',
+                           'pinion_y_accel', '--quiet'], env=node_env(), cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    probe = Probe('rate_probe')
+    try:
+        rec = gear_vib('record', '--topics', '/vibration,/fault_state', '--out', str(rec_all))
+        short = gear_vib('record', '--topics', '/vibration', '--out', str(rec_short),
+                         '--duration', '0.5')
+        wait_for(probe, lambda: sum(n == 'gear_vib_record' for n, _ in
+                                    probe.node.get_node_names_and_namespaces()) == 2,
+                 60, 'both recorders up')
+        play = gear_vib('play', str(src), '--rate', '2', '--delay', '4')
+        wait_for(probe, lambda: sum(i.node_name == 'gear_vib_record' for i in
+                                    probe.node.get_subscriptions_info_by_topic('/vibration'))
+                 == 2, 4, 'both recorders subscribed during the delay')
+        _, err = play.communicate(timeout=60)
+        assert play.returncode == 0, err
+        probe.spin_for(1.0)
+        code, err = stop(rec)
+        assert code == 0, err
+        _, err = short.communicate(timeout=30)          # ended by --duration
+        assert short.returncode == 0, err
+    finally:
+        for p in ('rec', 'short', 'play'):
+            proc = locals().get(p)
+            if proc is not None and proc.poll() is None:
+                proc.kill()
+                proc.communicate()
+        probe.close()
+    a, b = raw_messages(src), raw_messages(rec_all)
+    for topic in ('/vibration', '/fault_state'):
+        assert [m for _, m in b[topic]] == [m for _, m in a[topic]], topic
+    span_src = a['/vibration'][-1][0] - a['/vibration'][0][0]
+    span_rec = b['/vibration'][-1][0] - b['/vibration'][0][0]
+    assert span_rec == pytest.approx(span_src / 2, rel=0.1)
+    assert offered(rec_all) == {'/vibration': [(2, 2)], '/fault_state': [(1, 1)]}
+    c = raw_messages(rec_short)['/vibration']
+    assert (rec_short / 'metadata.yaml').is_file()
+    assert 0 < c[-1][0] - c[0][0] <= 0.5e9 + 0.2e9 and len(c) < len(a['/vibration'])
+
+
+@pytest.mark.parametrize('args, name', [
+    (['play', 'NOBAG'], 'BAG'),
+    (['play', 'BROKEN'], 'BAG'),
+    (['play', 'SRC', '--rate', '0'], '--rate'),
+    (['play', 'SRC', '--topics', '/nothing'], '--topics'),
+    (['play', 'SRC', '--clock', '-1'], '--clock'),
+    (['record', '--out', 'SRC'], '--out'),
+    (['record', '--out', 'NEW', '--duration', 'nan'], '--duration'),
+])
+def test_bad_arguments_name_the_parameter(tmp_path, args, name):
+    """Exit 2 with the parameter named, nothing written, nothing published."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    src, broken = tmp_path / 'src', tmp_path / 'broken'
+    with Writer(src, version=8, storage_plugin=StoragePlugin.MCAP) as w:
+        c = w.add_connection('/x', 'std_msgs/msg/Float64', typestore=STORE)
+        w.write(c, 1, STORE.serialize_cdr(STORE.types['std_msgs/msg/Float64'](data=1.0),
+                                          'std_msgs/msg/Float64'))
+    broken.mkdir()
+    (broken / 'metadata.yaml').write_text('rosbag2_bagfile_information: {}\n')
+    sub = {'NOBAG': str(tmp_path / 'nobag'), 'SRC': str(src), 'NEW': str(tmp_path / 'new'),
+           'BROKEN': str(broken)}
+    done = subprocess.run([sys.executable, '-m', 'gear_vib_sim.apps.cli',
+                           *[sub.get(a, a) for a in args]], env=node_env(), cwd=ROOT,
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and f'invalid parameter {name}' in done.stderr, done.stderr
+    assert 'Traceback' not in done.stderr
+    assert not (tmp_path / 'new').exists()

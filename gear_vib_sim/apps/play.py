@@ -134,8 +134,12 @@ def run(args: Any) -> int:
             raise ParameterError(name, 'must be a non-negative number of seconds')
     if args.clock is not None and not (math.isfinite(args.clock) and args.clock > 0):
         raise ParameterError('--clock', 'must be a positive frequency in Hz')
-    reader = Reader(bag)
-    reader.open()
+    from rosbags.rosbag2 import ReaderError
+    try:
+        reader = Reader(bag)
+        reader.open()
+    except ReaderError as exc:
+        raise ParameterError('BAG', f'{bag} is not a bag rosbags can read: {exc}') from None
     try:
         wanted = [t.strip() for t in args.topics.split(',') if t.strip()] if args.topics \
             else None
