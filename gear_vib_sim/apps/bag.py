@@ -34,6 +34,7 @@ at the end (see docs/recording.md for what a reader gets after a crash).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -64,9 +65,11 @@ def _qos(reliable: bool, transient_local: bool, depth: int):
 class BagWriter(RecordingWriter):
     """A rosbag2 directory in MCAP storage with the ``vibration`` and ``fault_state`` topics."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, monitor: Any = None) -> None:
         self.path = Path(path)
         self._writer = None
+        self.monitor = monitor       # a MonitorConfig: add the monitor's topics (.bag_monitor)
+        self._mon = None
 
     def begin(self, info: RunInfo) -> None:
         from rosbags.rosbag2 import StoragePlugin, Writer
@@ -89,6 +92,9 @@ class BagWriter(RecordingWriter):
             FAULT_STATE_TOPIC, MSGTYPE, typestore=store,
             offered_qos_profiles=[_qos(True, True, 1)])
         self._channel_label = ','.join(info.labels)
+        if self.monitor is not None:
+            from .bag_monitor import BagMonitor
+            self._mon = BagMonitor(self._writer, store, self.monitor, info.t0_ns * 1e-9, _qos)
 
     def _message(self, samples_label: str, columns: str, rows: np.ndarray) -> bytes:
         n, c = rows.shape
@@ -111,8 +117,11 @@ class BagWriter(RecordingWriter):
                     np.asarray([faults[idx]], dtype=np.float64)))
             part = rows[a:a + spm]
             stamp = info.stamp(idx)
-            self._writer.write(self._vib, stamp.time_ns(part.shape[0]),
+            log_ns = stamp.time_ns(part.shape[0])
+            self._writer.write(self._vib, log_ns,
                                self._message(stamp.label(), self._channel_label, part))
+            if self._mon is not None:
+                self._mon.on_message(log_ns, self._channel_label, stamp.label(), part)
 
     def close(self) -> None:
         if self._writer is not None:

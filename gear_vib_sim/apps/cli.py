@@ -23,6 +23,7 @@ Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.ph
     gear-vib params [--markdown]
     gear-vib simulate [--params-file F] [-p name:=value ...] --duration S --out PATH ...
                       [--channels A,B] [--dtype float32] [--chunk-s S] [--t0-ns NS]
+                      [--monitor] [--monitor-params F]
     gear-vib indicators FILE.npz [--channel C] [--baseline HEALTHY.npz] [--ser-harmonic H]
                         [--tsa-angle A] [--revs FIRST:END] [--json]
     gear-vib figures --out DIR [--update-doc FILE.md]
@@ -189,6 +190,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         raise ParameterError('--channels', f'unknown channel(s) {", ".join(unknown)}; known: '
                              f'{", ".join(CHANNELS)}')
     writers = [writer_for(o, compress=args.compress) for o in outs]
+    if args.monitor or args.monitor_params:
+        _add_monitor(values, args, writers)
 
     def progress(done: int, total: int) -> None:
         if not args.quiet:
@@ -207,6 +210,23 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f'\nwrote {", ".join(outs)}: {len(info.channels)} channels x {info.samples} '
               f'samples at {info.sample_rate_hz:g} Hz', file=sys.stderr)
     return 0
+
+
+def _add_monitor(values: dict[str, Any], args: argparse.Namespace, writers: list) -> None:
+    """Give every bag of simulate --monitor the monitor's topics (apps/bag_monitor.py)."""
+    from .bag import BagWriter
+    from .bag_monitor import monitor_config
+    from ..signal_processing.monitor_config import check_param, MONITOR_TABLE
+    bags = [w for w in writers if isinstance(w, BagWriter)]
+    if not bags:
+        raise ParameterError('--monitor', 'needs a bag among the --out paths')
+    given = {}
+    for path in args.monitor_params:
+        given.update(load_params_file(path, 'monitor', specs=MONITOR_TABLE,
+                                      check=check_param))
+    config = monitor_config(values, given)
+    for w in bags:
+        w.monitor = config
 
 
 def _num(value: float | None, fmt: str) -> str:
@@ -451,6 +471,12 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument('--t0-ns', type=int, default=0, metavar='NS',
                     help='ROS time of the first sample in ns (default 0)')
     sm.add_argument('--compress', action='store_true', help='.npz: np.savez_compressed')
+    sm.add_argument('--monitor', action='store_true',
+                    help="bags also hold the monitor's /diagnostics, alarm and indicators "
+                         'topics, computed from the same samples')
+    sm.add_argument('--monitor-params', action='append', default=[], metavar='F',
+                    help="the monitor's parameter YAML (config/monitor.yaml); implies "
+                         '--monitor')
     sm.add_argument('--quiet', action='store_true')
     sm.set_defaults(func=_cmd_simulate)
 
