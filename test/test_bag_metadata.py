@@ -93,8 +93,8 @@ def test_every_field_jazzys_reader_requires_with_its_type(ours):
         assert isinstance(meta['offered_qos_profiles'], str)     # version < 9: a string
         for q in yaml.safe_load(meta['offered_qos_profiles']):
             assert REQUIRED_QOS <= set(q)
-            assert all(isinstance(q[k], int) for k in ('history', 'depth', 'reliability',
-                                                         'durability', 'liveliness'))
+            ints = ('history', 'depth', 'reliability', 'durability', 'liveliness')
+            assert all(isinstance(q[k], int) for k in ints)
             assert all(set(q[k]) == {'sec', 'nsec'}
                        for k in ('deadline', 'lifespan', 'liveliness_lease_duration'))
 
