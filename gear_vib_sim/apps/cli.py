@@ -32,6 +32,7 @@ Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.ph
     gear-vib demo [--duration S] [--real-time-factor R]
     gear-vib record --out DIR [--namespace NS] [--topics A,B] [--duration S]
     gear-vib play BAG [--rate R] [--clock [HZ]] [--topics A,B] [--start-offset S] [--loop]
+    gear-vib bag-reindex DIR
 """
 from __future__ import annotations
 
@@ -429,6 +430,12 @@ def _add_bag_commands(sub: Any) -> None:
     pl.add_argument('--ros-args', dest='ros_args', nargs=argparse.REMAINDER, default=[],
                     type=str)
     pl.set_defaults(func=_cmd_bag('play'))
+
+    ri = sub.add_parser('bag-reindex', help='make a bag cut off by a crash complete again '
+                                            '(its whole MCAP chunks, metadata.yaml)')
+    ri.add_argument('bag', metavar='DIR')
+    ri.add_argument('--quiet', action='store_true')
+    ri.set_defaults(func=_cmd_bag('bag_reindex'))
 
 
 # -- entry point ------------------------------------------------------------------------
