@@ -148,7 +148,7 @@ def learned(diag: list) -> bool:
 @pytest.fixture(scope='module')
 def round_trip(tmp_path_factory):
     """Record a live run, replay it to a monitor on sim time, record that; both bags."""
-    from diagnostic_msgs.msg import DiagnosticArray
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     tmp = tmp_path_factory.mktemp('round_trip')
@@ -170,9 +170,13 @@ def round_trip(tmp_path_factory):
         procs.append(monitor)
         wait_for(probe, lambda: subscribed(probe, f'{NS}/indicators/all', 'gear_vib_record')
                  and learned(diag), 60, 'the live monitor learned its baselines')
+        live_alarms = probe.listen(f'{NS}/alarm', QoSProfile(
+            depth=100, reliability=ReliabilityPolicy.RELIABLE), DiagnosticStatus)
         res = probe.set_parameters(f'{NS}/simulator', **CRACK)
         assert all(r.successful for r in res), [r.reason for r in res]
-        probe.spin_for(8.0)                       # WARN/ERROR after the 3 s hold
+        wait_for(probe, lambda: any(a.level == DiagnosticStatus.ERROR for a in live_alarms),
+                 60, 'an ERROR from the live monitor')
+        probe.spin_for(2.0)                       # a few frames more
         sim.stop()
         # the live monitor done with every message: its count stays put for 1.5 s
         wait_for(probe, lambda: settled(diag, 3), 60, "the live monitor's last messages")
@@ -279,7 +283,7 @@ def test_recorded_stream_is_continuous_and_counted(round_trip):
     info = meta['rosbag2_bagfile_information']
     counts = {t['topic_metadata']['name']: t['message_count']
               for t in info['topics_with_message_count']}
-    assert counts == {t: len(v) for t, v in live.items()}
+    assert counts == {t: len(live.get(t, [])) for t in counts} and set(live) <= set(counts)
     assert info['message_count'] == sum(counts.values())
     vib = [m for _, m in live[f'{NS}/vibration']]
     stamps = [stamp(m) for m in vib]

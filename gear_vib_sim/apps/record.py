@@ -31,6 +31,7 @@ and ``metadata.yaml`` written, exit code 0.
 from __future__ import annotations
 
 import math
+import signal
 import sys
 import time
 from typing import Any, Sequence
@@ -116,7 +117,17 @@ class Recorder(Node):
 
 
 def _spin(executor, node: Recorder) -> None:
-    while node.context.ok() and not node.done():
+    """
+    Spin until ``--duration``, SIGINT or SIGTERM.
+
+    The signals only set a flag here (run_node's handlers would raise in the middle of a
+    write, between the chunk index entry and the record), so the bag is closed between
+    two messages.
+    """
+    stop: list[int] = []
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, lambda signum, frame: stop.append(signum))
+    while node.context.ok() and not node.done() and not stop:
         executor.spin_once(timeout_sec=0.05)
 
 
