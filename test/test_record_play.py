@@ -385,6 +385,37 @@ def test_play_rate_and_qos_recorded_back_byte_for_byte(tmp_path):
     assert 0 < c[-1][0] - c[0][0] <= 0.5e9 + 0.2e9 and len(c) < len(a['/vibration'])
 
 
+def test_play_loop_starts_again_and_ctrl_c_ends_it(tmp_path):
+    """--loop: the first message comes again after the last; Ctrl-C ends it, exit 0."""
+    from std_msgs.msg import Float64MultiArray
+    src = tmp_path / 'src'
+    done = subprocess.run([sys.executable, '-m', 'gear_vib_sim.apps.cli', 'simulate',
+                           '--duration', '0.2', '--out', str(src), '--channels',
+                           'pinion_y_accel', '--quiet'], env=node_env(), cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    probe = Probe('loop_probe')
+    play = None
+    try:
+        got = probe.listen('/vibration', msg_type=Float64MultiArray)
+        play = gear_vib('play', str(src), '--loop', '--delay', '2')
+        wait_for(probe, lambda: len(got) >= 35, 60, 'three passes and more')
+        firsts = [Stamp.parse(m.layout.dim[0].label).first_index for m in got]
+        code, err = stop(play)
+        assert code == 0, err
+    finally:
+        if play is not None and play.poll() is None:
+            play.kill()
+            play.communicate()
+        probe.close()
+    n = 10                                                 # 0.2 s of 20 ms messages
+    one_pass = [i * 1024 for i in range(n)]
+    # the first messages may go before the best-effort subscription has matched
+    wrap = next(i for i in range(1, len(firsts)) if firsts[i] == 0)
+    assert firsts[wrap - 1] == one_pass[-1]
+    assert firsts[wrap:wrap + 2 * n] == one_pass * 2
+
+
 @pytest.mark.parametrize('args, name', [
     (['play', 'NOBAG'], 'BAG'),
     (['play', 'BROKEN'], 'BAG'),
