@@ -17,15 +17,15 @@
 QoS and message types between a live ROS 2 graph (rclpy) and a bag (rosbags).
 
 rosbag2's rules, followed by ``gear-vib record`` and ``gear-vib play``
-(rosbag2_transport's ``Rosbag2QoS``, Jazzy):
+(``Rosbag2QoS`` in rosbag2_storage's qos.cpp, Jazzy):
 
 * record: the subscription asks reliable only if every publisher of the topic offers
   reliable, transient-local only if every one offers transient-local
   (:func:`request_for_offers`); the publishers' own profiles go into ``metadata.yaml`` as
   ``offered_qos_profiles`` (:func:`to_bag_qos`);
-* play: one publisher per topic with the recorded reliability and durability when all
-  recorded offers agree on them, else the default (reliable, volatile); keep last 10
-  (:func:`offer_for_recorded`).
+* play: one publisher per topic with the recorded profile when all recorded offers agree
+  on reliability, durability, deadline and liveliness, else the default (reliable,
+  volatile); keep last 10 (:func:`offer_for_recorded`).
 
 The QoS enum values of rclpy, of rmw and of rosbag2's version 8 metadata are the same
 numbers (keep last 1, reliable 1, best effort 2, transient local 1, volatile 2).
@@ -88,7 +88,7 @@ def request_for_offers(offers: Sequence[Any], depth: int):
     Return the subscription QoS that hears every offered profile (rclpy ``QoSProfile``).
 
     Reliable if all offers are reliable, transient local if all are: the rule of
-    rosbag2_transport's ``Rosbag2QoS::adapt_request_to_offers``.
+    rosbag2's ``Rosbag2QoS::adapt_request_to_offers``.
     """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     reliable = bool(offers) and all(o.reliability == ReliabilityPolicy.RELIABLE
@@ -107,12 +107,16 @@ def offer_for_recorded(recorded: Sequence[Any]):
     Return the publisher QoS of a replayed topic from its recorded offers (rosbags ``Qos``).
 
     The recorded profile with the history set to keep last ``PLAY_DEPTH`` when every
-    recorded offer has the same reliability and durability, else rclpy's default: the
-    rule of rosbag2_transport's ``Rosbag2QoS::adapt_offer_to_recorded_offers``.
+    recorded offer has the same reliability, durability, deadline, liveliness and lease
+    duration, else rclpy's default: the rule of rosbag2's
+    ``Rosbag2QoS::adapt_offer_to_recorded_offers``.
     """
     from rclpy.qos import QoSProfile
-    if recorded and all(q.reliability == recorded[0].reliability
-                        and q.durability == recorded[0].durability for q in recorded):
+
+    def key(q):
+        return (q.reliability, q.durability, q.deadline, q.liveliness,
+                q.liveliness_lease_duration)
+    if recorded and all(key(q) == key(recorded[0]) for q in recorded):
         profile = from_bag_qos(recorded[0], PLAY_DEPTH)
         from rclpy.qos import HistoryPolicy
         profile.history = HistoryPolicy.KEEP_LAST

@@ -23,7 +23,7 @@ message as recorded (serialized bytes, no decoding) when its log time falls due:
 times relative to the first one played, divided by ``--rate``.  One publisher per topic
 with the recorded QoS (:func:`~gear_vib_sim.apps.bag_qos.offer_for_recorded`, rosbag2's
 rule).  ``--clock [HZ]`` publishes ``/clock`` (``rosgraph_msgs/msg/Clock``, best effort,
-keep last 1 as rclcpp's ``ClockQoS``) at HZ (40 by default, as ``ros2 bag play --clock``)
+keep last 1, as rclpy's time source subscribes) at HZ (40 by default, as ``ros2 bag play --clock``)
 with the bag's time at that moment of the replay, so nodes with ``use_sim_time:=true``
 follow the recorded time; a clock message also goes out at each played message's time
 before the message.  ``--delay`` waits before the first message (time for subscribers to
