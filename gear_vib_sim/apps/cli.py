@@ -23,6 +23,7 @@ Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.ph
     gear-vib params [--markdown]
     gear-vib simulate [--params-file F] [-p name:=value ...] --duration S --out PATH ...
                       [--channels A,B] [--dtype float32] [--chunk-s S] [--t0-ns NS]
+                      [--monitor] [--monitor-params F]
     gear-vib dataset SPEC.yaml --out DIR [--workers N | --scheduler tcp://HOST:PORT]
                      [--dry-run] [--quiet]
     gear-vib indicators FILE.npz [--channel C] [--baseline HEALTHY.npz] [--ser-harmonic H]
@@ -31,6 +32,9 @@ Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.ph
     gear-vib simulator [--ros-args ...]
     gear-vib monitor [--ros-args ...]
     gear-vib demo [--duration S] [--real-time-factor R]
+    gear-vib record --out DIR [--namespace NS] [--topics A,B] [--duration S]
+    gear-vib play BAG [--rate R] [--clock [HZ]] [--topics A,B] [--start-offset S] [--loop]
+    gear-vib bag-reindex DIR
 """
 from __future__ import annotations
 
@@ -189,6 +193,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         raise ParameterError('--channels', f'unknown channel(s) {", ".join(unknown)}; known: '
                              f'{", ".join(CHANNELS)}')
     writers = [writer_for(o, compress=args.compress) for o in outs]
+    if args.monitor or args.monitor_params:
+        _add_monitor(values, args, writers)
 
     def progress(done: int, total: int) -> None:
         if not args.quiet:
@@ -207,6 +213,23 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f'\nwrote {", ".join(outs)}: {len(info.channels)} channels x {info.samples} '
               f'samples at {info.sample_rate_hz:g} Hz', file=sys.stderr)
     return 0
+
+
+def _add_monitor(values: dict[str, Any], args: argparse.Namespace, writers: list) -> None:
+    """Give every bag of simulate --monitor the monitor's topics (apps/bag_monitor.py)."""
+    from .bag import BagWriter
+    from .bag_monitor import monitor_config
+    from ..signal_processing.monitor_config import check_param, MONITOR_TABLE
+    bags = [w for w in writers if isinstance(w, BagWriter)]
+    if not bags:
+        raise ParameterError('--monitor', 'needs a bag among the --out paths')
+    given = {}
+    for path in args.monitor_params:
+        given.update(load_params_file(path, 'monitor', specs=MONITOR_TABLE,
+                                      check=check_param))
+    config = monitor_config(values, given)
+    for w in bags:
+        w.monitor = config
 
 
 def _num(value: float | None, fmt: str) -> str:
@@ -414,6 +437,63 @@ def _cmd_params(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- record / play (ROS 2 bags on a live graph) -----------------------------------------
+def _cmd_bag(module: str) -> Command:
+    def run(args: argparse.Namespace) -> int:
+        import importlib
+        try:
+            mod = importlib.import_module(f'gear_vib_sim.apps.{module}')
+        except ImportError as exc:
+            print(f'gear-vib: the ROS 2 client library or rosbags is missing ({exc}); '
+                  "install the ros and data extras: pip install 'gear_vib_sim[ros,data]' "
+                  '(scripts/setup does)', file=sys.stderr)
+            return 1
+        return mod.run(args)
+    return run
+
+
+def _add_bag_commands(sub: Any) -> None:
+    rec = sub.add_parser('record', help='record live topics into a ROS 2 bag (MCAP), as '
+                                        'ros2 bag record does (needs the [ros] extra)')
+    rec.add_argument('--out', required=True, metavar='DIR', help='new bag directory')
+    rec.add_argument('--namespace', default='', metavar='NS',
+                     help='namespace that relative topic names are resolved in')
+    rec.add_argument('--topics', default='', metavar='A,B,...',
+                     help='topics to record (default: vibration,fault_state,/diagnostics,'
+                          'alarm)')
+    rec.add_argument('--duration', type=float, default=None, metavar='S',
+                     help='stop S seconds after the first message (default: at Ctrl-C)')
+    rec.add_argument('--quiet', action='store_true')
+    rec.add_argument('--ros-args', dest='ros_args', nargs=argparse.REMAINDER, default=[],
+                     type=str, help='arguments for ROS, e.g. --ros-args -p use_sim_time:=true')
+    rec.set_defaults(func=_cmd_bag('record'))
+
+    pl = sub.add_parser('play', help='publish a ROS 2 bag at its recorded rate, as ros2 bag '
+                                     'play does (needs the [ros] extra)')
+    pl.add_argument('bag', metavar='BAG', help='bag directory (with metadata.yaml)')
+    pl.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1)')
+    pl.add_argument('--clock', type=float, nargs='?', const=40.0, default=None,
+                    metavar='HZ', help='publish /clock at HZ (default 40) with the bag time')
+    pl.add_argument('--topics', default='', metavar='A,B,...',
+                    help='play only these topics (default: all)')
+    pl.add_argument('--start-offset', type=float, default=0.0, metavar='S',
+                    help="start S seconds after the bag's first message")
+    pl.add_argument('--delay', type=float, default=0.0, metavar='S',
+                    help='wait S seconds before the first message (subscribers discover '
+                         'the publishers meanwhile)')
+    pl.add_argument('--loop', action='store_true', help='play again from the start')
+    pl.add_argument('--quiet', action='store_true')
+    pl.add_argument('--ros-args', dest='ros_args', nargs=argparse.REMAINDER, default=[],
+                    type=str)
+    pl.set_defaults(func=_cmd_bag('play'))
+
+    ri = sub.add_parser('bag-reindex', help='make a bag cut off by a crash complete again '
+                                            '(its whole MCAP chunks, metadata.yaml)')
+    ri.add_argument('bag', metavar='DIR')
+    ri.add_argument('--quiet', action='store_true')
+    ri.set_defaults(func=_cmd_bag('bag_reindex'))
+
+
 # -- entry point ------------------------------------------------------------------------
 
 
@@ -454,6 +534,12 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument('--t0-ns', type=int, default=0, metavar='NS',
                     help='ROS time of the first sample in ns (default 0)')
     sm.add_argument('--compress', action='store_true', help='.npz: np.savez_compressed')
+    sm.add_argument('--monitor', action='store_true',
+                    help="bags also hold the monitor's /diagnostics, alarm and indicators "
+                         'topics, computed from the same samples')
+    sm.add_argument('--monitor-params', action='append', default=[], metavar='F',
+                    help="the monitor's parameter YAML (config/monitor.yaml); implies "
+                         '--monitor')
     sm.add_argument('--quiet', action='store_true')
     sm.set_defaults(func=_cmd_simulate)
 
@@ -518,6 +604,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the model's parameters (default), or every parameter a node "
                          'declares')
     pa.set_defaults(func=_cmd_params)
+    _add_bag_commands(sub)
     return parser
 
 
