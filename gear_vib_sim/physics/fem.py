@@ -92,21 +92,24 @@ def elastic_constants(youngs_modulus: float, poisson_ratio: float, plane: str):
 
 
 def solve_plane_elasticity(points, triangles, youngs_modulus, poisson_ratio, plane,
-                           fixed, loads, reads):
+                           fixed, loads, reads, prescribed=None):
     """
-    Solve 2-D linear elasticity on a P2 triangle mesh, unit thickness.
+    Solve 2-D linear elasticity on a P2 triangle mesh of unit thickness.
 
-    ``points`` (2, n) m, ``triangles`` (3, m) vertex indices; ``fixed(x)`` a predicate
-    on facet midpoints (2, k) -> bool selecting the clamped boundary (all dofs of those
-    facets); ``loads``: list of ``{vertex: (fx, fy)}`` or an (ndof,) array per load case;
-    ``reads``: list of (vertex, (dx, dy)) read from every load case.
-    Returns the (n_loads, n_reads) matrix of displacements.
+    ``points`` (2, n) m, ``triangles`` (3, m) vertex indices; ``fixed(x)``: predicate on
+    facet midpoints (2, k) -> bool selecting the Dirichlet boundary (all dofs of those
+    facets), held at zero or at ``prescribed(x)`` -> (2, k) displacements at the dof
+    locations x.  ``loads``: per load case ``{vertex: (fx, fy)}`` (N per m of thickness)
+    or a callable ``basis -> (ndof,)`` load vector; ``reads``: (vertex, (dx, dy)) pairs
+    read in every load case.  Returns the (n_loads, n_reads) matrix of displacements
+    d . u(vertex) and the scikit-fem basis.
     """
     from scipy.sparse.linalg import splu
     from skfem import asm, Basis, ElementTriP2, ElementVector, MeshTri
     from skfem.models.elasticity import linear_elasticity
 
-    mesh = MeshTri(np.asarray(points, dtype=float), np.asarray(triangles, dtype=np.int64))
+    mesh = MeshTri(np.ascontiguousarray(points, dtype=float),
+                   np.ascontiguousarray(triangles, dtype=np.int64))
     basis = Basis(mesh, ElementVector(ElementTriP2()), intorder=4)
     lam, mu = elastic_constants(youngs_modulus, poisson_ratio, plane)
     stiff = asm(linear_elasticity(lam, mu), basis)
@@ -115,20 +118,27 @@ def solve_plane_elasticity(points, triangles, youngs_modulus, poisson_ratio, pla
         raise ValueError('no clamped facet: the body would move as a rigid body')
     clamped = basis.get_dofs(facets=facets).all()
     free = np.setdiff1d(np.arange(basis.N), clamped)
-    lu = splu(stiff[free][:, free].tocsc())
+    u0 = np.zeros(basis.N)
+    if prescribed is not None:
+        comp = np.zeros(basis.N, dtype=int)
+        comp[basis.nodal_dofs[1]] = 1
+        comp[basis.facet_dofs[1]] = 1
+        x = basis.doflocs[:, clamped]
+        u0[clamped] = np.asarray(prescribed(x))[comp[clamped], np.arange(len(clamped))]
     rhs = np.zeros((basis.N, len(loads)))
     for j, load in enumerate(loads):
-        if isinstance(load, dict):
-            for v, f in load.items():
-                rhs[basis.nodal_dofs[:, v], j] += f
-        else:
-            rhs[:, j] = load
-    u = np.zeros_like(rhs)
-    u[free] = lu.solve(rhs[free])
+        if callable(load):
+            rhs[:, j] = load(basis)
+            continue
+        for v, f in load.items():
+            rhs[basis.nodal_dofs[:, v], j] += f
+    u = np.repeat(u0[:, None], len(loads), axis=1)
+    lu = splu(stiff[free][:, free].tocsc())
+    u[free] = lu.solve(rhs[free] - (stiff[free] @ u0)[:, None])
     out = np.empty((len(loads), len(reads)))
     for i, (v, d) in enumerate(reads):
         out[:, i] = d[0] * u[basis.nodal_dofs[0, v]] + d[1] * u[basis.nodal_dofs[1, v]]
-    return out, basis, u
+    return out, basis
 
 
 # -- outline ------------------------------------------------------------------------------
@@ -526,7 +536,7 @@ def tooth_compliance(gear: Gear, youngs_modulus: float, poisson_ratio: float, ro
     r_int = gear.bore_radius
     loads = [{a: d} for a, d in zip(a_idx, dirs)]
     reads = list(zip(b_idx, dirs))
-    out, _, _ = solve_plane_elasticity(
+    out, _ = solve_plane_elasticity(
         p, t, youngs_modulus, poisson_ratio, settings.plane,
         lambda x: np.hypot(x[0], x[1]) < r_int * (1 + 1e-6), loads, reads)
     return ToothFe(roll, np.diag(out).copy(), p.shape[1], t.shape[1])
