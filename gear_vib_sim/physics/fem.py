@@ -51,12 +51,13 @@ from typing import Sequence
 
 import numpy as np
 
-from .geometry import Gear, GearPair, involute
+from .geometry import Gear, GearPair
 from .params import ParameterError
 from .stiffness import Crack, hertz_stiffness, MeshStiffness
 
-__all__ = ['FeSettings', 'ToothFe', 'tooth_outline', 'solve_plane_elasticity',
-           'tooth_compliance', 'pair_stiffness_fe', 'contact_positions', 'elastic_constants']
+__all__ = ['FeSettings', 'ToothFe', 'tooth_outline', 'tooth_only_compliance', 'solve_plane_elasticity',
+           'tooth_compliance', 'pair_stiffness_fe', 'contact_positions', 'elastic_constants',
+           'analytical_parts']
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,8 @@ class FeSettings:
     (graded by the mesher between).  ``n_teeth``: odd number of teeth of the sector, or the
     gear's tooth count for the whole gear.  ``plane``: 'strain' or 'stress'.
     ``notch_width``: 0 for a slit of duplicated nodes, else the width (m) of a cut notch.
+    ``read_at``: where the displacement is read on the load line, as a fraction of the way
+    from the contact point (0, singular) to the tooth centre line (1, the default).
     """
 
     size: float = 0.1
@@ -78,6 +81,7 @@ class FeSettings:
     plane: str = 'strain'
     notch_width: float = 0.0
     tip_rings: int = 4
+    read_at: float = 1.0
 
 
 def elastic_constants(youngs_modulus: float, poisson_ratio: float, plane: str):
@@ -400,12 +404,7 @@ def _mesh(gear: Gear, st: FeSettings, t_contact, crack: Crack | None, depth: flo
             regions.append([rf * math.sin(a), rf * math.cos(a), 2, ds_far ** 2 * 0.5])
     regions.append([0.0, 0.5 * (r_int + r_split), 1, ds_body ** 2 * 0.5])
     regions.append([0.0, 0.5 * (r_split + r_root), 3, ds ** 2 * 0.5])
-    # centre-line read points B (interior vertices) and crack
-    y_b = gear.base_radius / np.cos(a1)
-    b_idx = []
-    for y in np.atleast_1d(y_b):
-        g.vertices.append((0.0, float(y)))
-        b_idx.append(len(g.vertices) - 1)
+    b_idx = _add_read_points(g, gear, t_contact, st.read_at)
     if cracked and st.notch_width == 0:
         g.vertices.append(tuple(tip))
         tip_i = len(g.vertices) - 1
@@ -423,6 +422,27 @@ def _mesh(gear: Gear, st: FeSettings, t_contact, crack: Crack | None, depth: flo
     if cracked and st.notch_width == 0:
         p, t = _open_slit(p, t, np.array(g.vertices[outer[mouth_i]]), tip)
     return p.T, t.T, a_idx, b_idx
+
+
+def _add_read_points(g: _Pslg, gear: Gear, roll, read_at: float):
+    """
+    Add the read points on the load lines as vertices; returns their indices.
+
+    The point ``read_at`` of the way from the contact point to where the load line crosses
+    the centre line (radius rb / cos a1).
+    """
+    roll = np.atleast_1d(roll)
+    a1 = roll - gear.alpha2
+    y_c, h_c = gear.involute_point(roll)
+    lam = read_at * h_c / np.cos(a1)
+    idx, seen = [], {}
+    for x, y in zip(h_c - lam * np.cos(a1), y_c - lam * np.sin(a1)):
+        key = (round(x / gear.module, 9), round(y / gear.module, 9))
+        if key not in seen:  # one vertex per point: the mesher drops duplicates
+            g.vertices.append((float(x), float(y)))
+            seen[key] = len(g.vertices) - 1
+        idx.append(seen[key])
+    return idx
 
 
 def _split_arc(g: _Pslg, r, breaks, ds, closed=False, ends=None):
@@ -542,6 +562,40 @@ def tooth_compliance(gear: Gear, youngs_modulus: float, poisson_ratio: float, ro
     return ToothFe(roll, np.diag(out).copy(), p.shape[1], t.shape[1])
 
 
+def tooth_only_compliance(gear: Gear, youngs_modulus: float, poisson_ratio: float, roll,
+                          settings: FeSettings = FeSettings()) -> ToothFe:
+    """
+    FE compliance per unit width of the healthy tooth alone, clamped on its root chord.
+
+    The domain is the tooth above the chord y = y_root between the two root points (where
+    the cantilever of Eqs. 4-6 starts), the chord fixed: what the bending, shear and axial
+    terms model, without the body.  The body's share (what Eqs. 11-13 model) is the
+    difference to :func:`tooth_compliance`.
+    """
+    import triangle
+
+    roll = np.atleast_1d(np.asarray(roll, dtype=float))
+    ds = settings.size * gear.module
+    outline = tooth_outline(gear, ds, roll)
+    y_c, h_c = gear.involute_point(roll)
+    a1 = roll - gear.alpha2
+    g = _Pslg([], [])
+    chord = _segment(outline[-1], outline[0], ds)
+    g.add_chain([*outline, *chord[1:-1]], closed=True)
+    a_idx = [_vertex_at(outline, (h, y), gear.module) for h, y in zip(h_c, y_c)]
+    b_idx = _add_read_points(g, gear, roll, settings.read_at)
+    tri = triangle.triangulate({'vertices': np.array(g.vertices),
+                                'segments': np.array(g.segments)}, f'pq30a{ds ** 2 / 8:.6e}')
+    p, t = tri['vertices'].T, tri['triangles'].T
+    dirs = np.stack([-np.cos(a1), -np.sin(a1)], axis=1)
+    y_root = outline[0, 1]
+    out, _ = solve_plane_elasticity(
+        p, t, youngs_modulus, poisson_ratio, settings.plane,
+        lambda x: x[1] < y_root + 1e-9 * gear.module, [{a: d} for a, d in zip(a_idx, dirs)],
+        list(zip(b_idx, dirs)))
+    return ToothFe(roll, np.diag(out).copy(), p.shape[1], t.shape[1])
+
+
 def contact_positions(pair: GearPair) -> dict[str, float]:
     """
     Return the five positions s (m) on the line of action where Table 3 is compared.
@@ -606,5 +660,3 @@ def analytical_parts(model: MeshStiffness, s):
     return {'pinion_tooth': tp, 'pinion_foundation': fp, 'gear_tooth': tg,
             'gear_foundation': fg, 'pinion': tp + fp, 'gear': tg + fg}
 
-
-_ = involute  # geometry helper kept importable beside the outline functions
