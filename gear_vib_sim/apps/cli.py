@@ -20,6 +20,7 @@ Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.ph
 ``-p name:=value`` overrides one parameter, with the same syntax as ``ros2 run``.
 
     gear-vib stiffness [--params-file F] [-p name:=value ...] [--json] [--table3]
+                       [--fem [--fem-plane strain|stress]]
     gear-vib params [--markdown]
     gear-vib simulate [--params-file F] [-p name:=value ...] --duration S --out PATH ...
                       [--channels A,B] [--dtype float32] [--chunk-s S] [--t0-ns NS]
@@ -161,10 +162,16 @@ def _print_stiffness(report: dict[str, Any]) -> None:
 def _cmd_stiffness(args: argparse.Namespace) -> int:
     values = params_from_args(args)
     report = _stiffness_report(values, args.points_per_mesh, args.table3)
+    if args.fem:
+        from .fem_report import fem_report
+        report['fem'] = fem_report(values, args.table3, args.fem_plane)
     if args.json:
         print(json.dumps(report, indent=2))
     else:
         _print_stiffness(report)
+        if args.fem:
+            from .fem_report import print_fem_report
+            print_fem_report(report['fem'])
     return 0
 
 
@@ -373,6 +380,11 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument('--json', action='store_true', help='print one JSON object')
     st.add_argument('--table3', action='store_true',
                     help="compare with the paper's Table 3 (FEM, paper, ours)")
+    st.add_argument('--fem', action='store_true',
+                    help='check against a 2-D finite-element model of the gear bodies '
+                         "(needs the 'fem' extra; docs/fem.md)")
+    st.add_argument('--fem-plane', choices=('strain', 'stress'), default='strain',
+                    help='plane strain (default) or plane stress for --fem')
     st.add_argument('--points-per-mesh', type=int, default=64, metavar='N',
                     help='angular resolution of the mesh curve (default 64)')
     st.set_defaults(func=_cmd_stiffness)

@@ -1,0 +1,97 @@
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``gear-vib stiffness --fem``: the finite-element check printed beside the analytical model.
+
+``--fem``: the five-position table of the configured pair (its crack, if any).
+``--table3 --fem``: Table 3 side by side (paper, Chaari's FEM, analytical, our FE) for the
+configured pair and three variants (smaller bores, a root fillet, plane stress), each with
+its five-position tables (docs/fem.md).
+"""
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ['fem_report', 'print_fem_report', 'TABLE3_VARIANTS']
+
+# variants of the configured pair printed with --table3 --fem (docs/fem.md)
+TABLE3_VARIANTS = (
+    ('as configured', {}, 'strain'),
+    ('bores 5.7 / 4.7 mm', {'pinion_bore_radius_m': 0.0057, 'gear_bore_radius_m': 0.0047},
+     'strain'),
+    ('root fillet 0.25 m', {'root_fillet_radius_coeff': 0.25}, 'strain'),
+    ('plane stress', {}, 'stress'),
+)
+
+
+def fem_report(values: dict[str, Any], with_table3: bool, plane: str) -> dict[str, Any]:
+    """The FE blocks of the stiffness report (JSON-ready)."""
+    from ..physics.fem import FeSettings
+    from ..physics.fem_table import five_positions, table3_fe
+
+    if not with_table3:
+        return {'five_positions': five_positions(values, FeSettings(plane=plane))}
+    blocks = []
+    for name, change, pl in TABLE3_VARIANTS:
+        v = dict(values, **change)
+        blocks.append({'variant': name, 'plane': pl, 'changes': change,
+                       'rows': table3_fe(v, FeSettings(plane=pl))})
+    return {'table3_fe': blocks}
+
+
+def _print_positions(d: dict[str, Any], title: str) -> None:
+    print(f'\n{title}: compliance of each tooth with its body, 1e-9 m/N (FE / analytical '
+          f'Eqs. 4-8 + 11-13); pair stiffness with Hertz, 1e8 N/m')
+    print(f"{'position':15s} {'s mm':>6s} {'pin FE':>7s} {'pin an':>7s} {'gear FE':>7s} "
+          f"{'gear an':>7s} {'pair FE':>8s} {'pair an':>8s} {'FE/an':>6s}")
+    for i, name in enumerate(d['positions']):
+        print(f"{name:15s} {d['s_m'][i] * 1e3:6.3f} {d['fe_pinion'][i] * 1e9:7.4f} "
+              f"{d['an_pinion'][i] * 1e9:7.4f} {d['fe_gear'][i] * 1e9:7.4f} "
+              f"{d['an_gear'][i] * 1e9:7.4f} {d['fe_pair'][i] / 1e8:8.4f} "
+              f"{d['an_pair'][i] / 1e8:8.4f} {d['fe_pair'][i] / d['an_pair'][i]:6.3f}")
+    if 'fe_pinion_tooth' in d:
+        print(f"{'  pinion tooth alone (clamped root chord), FE / Eqs. 4-6:':58s}" + ' '.join(
+            f"{a * 1e9:.4f}/{b * 1e9:.4f}" for a, b in zip(d['fe_pinion_tooth'],
+                                                          d['an_pinion_tooth'])))
+    if 'fe_gear_tooth' in d:
+        print(f"{'  gear tooth alone (clamped root chord), FE / Eqs. 4-6:':58s}" + ' '.join(
+            f"{a * 1e9:.4f}/{b * 1e9:.4f}" for a, b in zip(d['fe_gear_tooth'],
+                                                          d['an_gear_tooth'])))
+
+
+def print_fem_report(rep: dict[str, Any]) -> None:
+    """Print the FE blocks as tables."""
+    if 'five_positions' in rep:
+        d = rep['five_positions']
+        label = 'cracked pinion tooth' if d['cracked'] else 'healthy'
+        _print_positions(d, f"FE check ({label}, plane {d['plane']})")
+        print(f"single-contact minimum: FE {d['fe_single_min']:.4e}  analytical "
+              f"{d['an_single_min']:.4e} N/m;  pinion tip: FE {d['fe_tip']:.4e}  "
+              f"analytical {d['an_tip']:.4e} N/m")
+        return
+    print('\nTable 3 with the FE check: stiffness of one tooth pair, N/m. Statistic: '
+          'minimum over the single-tooth-contact zone\n(FE at 9 points of the zone, its ends '
+          'included); tip: the pinion tooth loaded at its tip. Ratios to healthy in ().')
+    for block in rep['table3_fe']:
+        print(f"\n== {block['variant']} (plane {block['plane']}) ==")
+        print(f"{'case':34s} {'paper':>15s} {'Chaari FEM':>15s} {'analytical':>15s} "
+              f"{'our FE':>15s} {'analyt. tip':>15s} {'FE tip':>15s}")
+        for r in block['rows']:
+            cells = ' '.join(f"{r[k]:9.3e} ({r[k + '_ratio']:.3f})"
+                             for k in ('paper', 'fem_chaari', 'analytical', 'fe',
+                                       'analytical_tip', 'fe_tip'))
+            print(f"{r['case']:34s} {cells}")
+        for r in block['rows']:
+            _print_positions(r['detail'], f"  {block['variant']}, {r['case']}")
