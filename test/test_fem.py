@@ -165,3 +165,71 @@ def test_load_line_direction_is_the_involute_normal():
     a1 = t - g.alpha2
     tangent = np.array([h1 - h0, y1 - y0])
     assert abs(np.dot(tangent, [-math.cos(a1), -math.sin(a1)])) < 1e-9 * np.hypot(*tangent)
+
+
+# -- the paper's pair: FE beside the analytical model and Table 3 --------------------------
+@pytest.fixture(scope='module')
+def table3_rows():
+    from gear_vib_sim.physics.fem_table import table3_fe
+    return table3_fe()
+
+
+def test_pair_stiffness_is_hertz_in_series_with_both_fe_bodies(table3_rows):
+    from gear_vib_sim.physics.stiffness import hertz_stiffness
+    d = table3_rows[0]['detail']
+    c = np.array(d['fe_pinion']) + np.array(d['fe_gear']) + 1 / hertz_stiffness(PAIR)
+    np.testing.assert_allclose(d['fe_pair'], 1 / c, rtol=1e-12)
+
+
+def test_fe_crack_ratios_within_3_points_of_table3(table3_rows):
+    """The acceptance margin of docs/validation.md (3 points of the paper's ratios)."""
+    for r in table3_rows[1:]:
+        assert abs(r['fe_ratio'] - r['paper_ratio']) < 0.03, r['case']
+        assert r['fe'] < table3_rows[0]['fe']
+
+
+def test_fe_and_analytical_agree_within_the_stated_band(table3_rows):
+    """
+    FE / analytical pair stiffness in [1, 1.25] at the five positions (docs/fem.md).
+
+    The lower bound is the finding that the 2-D solid is stiffer than Eqs. 4-13 everywhere;
+    the upper bound is the band docs/fem.md states for the model as a whole (the terms
+    differ by construction: plane sections and a fitted foundation against 2-D elasticity).
+    """
+    for r in table3_rows:
+        ratio = np.array(r['detail']['fe_pair']) / np.array(r['detail']['an_pair'])
+        assert np.all((ratio > 1.0) & (ratio < 1.25)), (r['case'], ratio)
+
+
+def test_fe_body_share_of_the_healthy_tooth_is_positive(table3_rows):
+    """The FE tooth clamped on its root chord is stiffer than the tooth on its body."""
+    d = table3_rows[0]['detail']
+    assert np.all(np.array(d['fe_pinion_tooth']) < np.array(d['fe_pinion']))
+    assert np.all(np.array(d['fe_gear_tooth']) < np.array(d['fe_gear']))
+
+
+def gear_vib(*args):
+    import os
+    from pathlib import Path
+    import subprocess
+    import sys
+    root = Path(__file__).resolve().parents[1]
+    return subprocess.run([sys.executable, '-m', 'gear_vib_sim.apps.cli', *args], cwd=root,
+                          capture_output=True, text=True, timeout=300,
+                          env=dict(os.environ, PYTHONPATH=str(root)))
+
+
+def test_cli_fem_reports_the_configured_crack(table3_rows):
+    import json
+    proc = gear_vib('stiffness', '--fem', '--json', '-p', 'crack_depth_m:=0.0005',
+                    '-p', 'crack_length_m:=0.02', '-p', 'crack_depth_end_m:=0.0005')
+    assert proc.returncode == 0, proc.stderr
+    d = json.loads(proc.stdout)['fem']['five_positions']
+    assert d['cracked'] and d['positions'][0] == 'start' and len(d['fe_pair']) == 5
+    healthy = table3_rows[0]['detail']['fe_pair']
+    assert np.all(np.array(d['fe_pair']) < np.array(healthy))
+
+
+def test_cli_fem_plane_is_checked():
+    proc = gear_vib('stiffness', '--fem', '--fem-plane', 'plate')
+    assert proc.returncode == 2 and '--fem-plane' in proc.stderr

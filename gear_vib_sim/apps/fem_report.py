@@ -37,7 +37,7 @@ TABLE3_VARIANTS = (
 
 
 def fem_report(values: dict[str, Any], with_table3: bool, plane: str) -> dict[str, Any]:
-    """The FE blocks of the stiffness report (JSON-ready)."""
+    """Compute the FE blocks of the stiffness report (JSON-ready)."""
     from ..physics.fem import FeSettings
     from ..physics.fem_table import five_positions, table3_fe
 
@@ -61,14 +61,11 @@ def _print_positions(d: dict[str, Any], title: str) -> None:
               f"{d['an_pinion'][i] * 1e9:7.4f} {d['fe_gear'][i] * 1e9:7.4f} "
               f"{d['an_gear'][i] * 1e9:7.4f} {d['fe_pair'][i] / 1e8:8.4f} "
               f"{d['an_pair'][i] / 1e8:8.4f} {d['fe_pair'][i] / d['an_pair'][i]:6.3f}")
-    if 'fe_pinion_tooth' in d:
-        print(f"{'  pinion tooth alone (clamped root chord), FE / Eqs. 4-6:':58s}" + ' '.join(
-            f"{a * 1e9:.4f}/{b * 1e9:.4f}" for a, b in zip(d['fe_pinion_tooth'],
-                                                          d['an_pinion_tooth'])))
-    if 'fe_gear_tooth' in d:
-        print(f"{'  gear tooth alone (clamped root chord), FE / Eqs. 4-6:':58s}" + ' '.join(
-            f"{a * 1e9:.4f}/{b * 1e9:.4f}" for a, b in zip(d['fe_gear_tooth'],
-                                                          d['an_gear_tooth'])))
+    for gear in ('pinion', 'gear'):
+        if f'fe_{gear}_tooth' in d:
+            pairs = zip(d[f'fe_{gear}_tooth'], d[f'an_{gear}_tooth'])
+            label = f'  {gear} tooth alone (clamped root chord), FE / Eqs. 4-6:'
+            print(f'{label:58s}' + ' '.join(f'{a * 1e9:.4f}/{b * 1e9:.4f}' for a, b in pairs))
 
 
 def print_fem_report(rep: dict[str, Any]) -> None:

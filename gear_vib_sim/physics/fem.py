@@ -55,7 +55,8 @@ from .geometry import Gear, GearPair
 from .params import ParameterError
 from .stiffness import Crack, hertz_stiffness, MeshStiffness
 
-__all__ = ['FeSettings', 'ToothFe', 'tooth_outline', 'tooth_only_compliance', 'solve_plane_elasticity',
+__all__ = ['FeSettings', 'ToothFe', 'tooth_outline', 'tooth_only_compliance',
+           'solve_plane_elasticity',
            'tooth_compliance', 'pair_stiffness_fe', 'contact_positions', 'elastic_constants',
            'analytical_parts']
 
@@ -351,7 +352,6 @@ def _mesh(gear: Gear, st: FeSettings, t_contact, crack: Crack | None, depth: flo
     """
     import triangle
 
-    a1 = np.asarray(t_contact) - gear.alpha2
     y_c, h_c = gear.involute_point(np.asarray(t_contact))
     cracked = crack is not None and depth > 0
     extra_y = []
@@ -659,4 +659,3 @@ def analytical_parts(model: MeshStiffness, s):
     fg = fillet_compliance(g, w, e, t2 - g.alpha2)
     return {'pinion_tooth': tp, 'pinion_foundation': fp, 'gear_tooth': tg,
             'gear_foundation': fg, 'pinion': tp + fp, 'gear': tg + fg}
-

@@ -42,7 +42,7 @@ ZONE_POINTS = 9  # FE positions across the single-contact zone (its ends include
 
 
 def _positions(pair: GearPair) -> tuple[list[str], np.ndarray]:
-    """The five named positions, then ZONE_POINTS across the single-contact zone."""
+    """Return the five named positions, then ZONE_POINTS across the single-contact zone."""
     named = fem.contact_positions(pair)
     lo, hi = named['lowest single'], named['highest single']
     s = np.concatenate([list(named.values()), np.linspace(lo, hi, ZONE_POINTS)])
@@ -124,5 +124,3 @@ def table3_fe(values: Mapping[str, Any] | None = None,
         for key in ('paper', 'fem_chaari', 'analytical', 'fe', 'analytical_tip', 'fe_tip'):
             r[key + '_ratio'] = r[key] / h[key]
     return rows
-
-
