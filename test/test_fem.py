@@ -233,3 +233,39 @@ def test_cli_fem_reports_the_configured_crack(table3_rows):
 def test_cli_fem_plane_is_checked():
     proc = gear_vib('stiffness', '--fem', '--fem-plane', 'plate')
     assert proc.returncode == 2 and '--fem-plane' in proc.stderr
+
+
+# -- the FE pair curve for the dynamics (stiffness_model: fem_calibrated) --------------------
+def test_tabulated_fe_curve_interpolates_the_fe_between_its_nodes():
+    from gear_vib_sim.physics.fem_calibrated import _nodes, FeTabulatedStiffness
+    model = FeTabulatedStiffness(PAIR)
+    s = _nodes(PAIR, model.n_table)
+    mid = (s[:-1] + s[1:]) / 2
+    k_fe, _, _ = fem.pair_stiffness_fe(PAIR, mid)
+    np.testing.assert_allclose(model.pair_stiffness(mid), k_fe, rtol=2e-4)
+
+
+def test_tabulated_fe_curve_is_built_once_and_drives_the_dynamics():
+    from gear_vib_sim.physics.equations import GearDynamics
+    from gear_vib_sim.physics.fem_calibrated import fe_pair_table, mesh_model
+    crack = {'crack_depth_m': 0.66e-3, 'crack_depth_end_m': 0.66e-3, 'crack_length_m': W,
+             'crack_angle_deg': 70.0}
+    model = mesh_model(crack, 'fem_calibrated')
+    before = fe_pair_table.cache_info().misses
+    again = mesh_model(crack, 'fem_calibrated')
+    k = again.pair_stiffness(POS, cracked=True)
+    assert fe_pair_table.cache_info().misses - before <= 1  # the healthy table, if new
+    np.testing.assert_array_equal(model.pair_stiffness(POS, cracked=True), k)
+    healthy = model.pair_stiffness(POS, cracked=False)
+    assert np.all(k < healthy)
+    dyn = GearDynamics(crack, mesh=model)
+    _, kk, active = dyn.mesh.contacts(np.linspace(0, 2 * math.pi, 721))
+    assert np.all(kk[active] > 0)
+    analytical = mesh_model(crack).pair_stiffness(POS)
+    assert np.all(healthy > analytical)  # the finding of docs/fem.md
+
+
+def test_unknown_stiffness_model_names_the_parameter():
+    from gear_vib_sim.physics.fem_calibrated import mesh_model
+    with pytest.raises(ParameterError, match='stiffness_model'):
+        mesh_model({}, 'fitted')
