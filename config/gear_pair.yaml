@@ -18,6 +18,7 @@
     gear_bore_radius_m: 0.0065  # m
     root_fillet_radius_coeff: 0.0  # 1
     fillet_foundation_theta_f: flank  # flank or rack
+    stiffness_model: analytical  # analytical or fem_calibrated (docs/fem.md)
     # Crack in one pinion tooth (Eqs. 7-9, 19-20); all zero = healthy
     crack_depth_m: 0.0  # m
     crack_depth_end_m: 0.0  # m

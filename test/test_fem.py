@@ -162,9 +162,11 @@ def test_load_line_direction_is_the_involute_normal():
     t, dt = 0.3, 1e-6
     y0, h0 = g.involute_point(t - dt)
     y1, h1 = g.involute_point(t + dt)
-    a1 = t - g.alpha2
     tangent = np.array([h1 - h0, y1 - y0])
-    assert abs(np.dot(tangent, [-math.cos(a1), -math.sin(a1)])) < 1e-9 * np.hypot(*tangent)
+    d = fem.load_direction(g, t)[0]
+    assert abs(np.dot(tangent, d)) < 1e-9 * np.hypot(*tangent)
+    assert d[0] < 0  # into the tooth, towards its centre line
+    assert np.hypot(*(np.array([h0, y0]) + 1e-3 * d)) < np.hypot(h0, y0)  # pushes inwards
 
 
 # -- the paper's pair: FE beside the analytical model and Table 3 --------------------------
@@ -269,3 +271,15 @@ def test_unknown_stiffness_model_names_the_parameter():
     from gear_vib_sim.physics.fem_calibrated import mesh_model
     with pytest.raises(ParameterError, match='stiffness_model'):
         mesh_model({}, 'fitted')
+
+
+def test_stiffness_model_parameter_selects_the_fe_curve():
+    from gear_vib_sim.physics.equations import GearDynamics
+    from gear_vib_sim.physics.fem_calibrated import FeTabulatedStiffness
+    from gear_vib_sim.physics.params import resolve
+    assert resolve()['stiffness_model'] == 'analytical'
+    assert type(GearDynamics().mesh).__name__ == 'MeshStiffness'
+    dyn = GearDynamics({'stiffness_model': 'fem_calibrated'})
+    assert isinstance(dyn.mesh, FeTabulatedStiffness)
+    with pytest.raises(ParameterError, match='stiffness_model'):
+        resolve({'stiffness_model': 'fitted'})

@@ -146,8 +146,8 @@ def plan(values: Mapping[str, Any], n_channels: int, sample_rate: float,
     ``changed``: the parameters being changed, to name the culprit when nothing fits.
     Raises ParameterError when neither path fits.
     """
-    if dyn is None:
-        dyn = GearDynamics(values)
+    if dyn is None:  # the analytical stiffness: an FE curve would take seconds to build
+        dyn = GearDynamics(dict(values, stiffness_model='analytical'))
     f_max = highest_frequency_hz(dyn)
     rpm = float(values['pinion_speed_rpm'])
     intervals = _table_intervals(f_max, rpm, sample_rate, dyn.pair.pinion.teeth,

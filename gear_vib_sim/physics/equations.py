@@ -92,7 +92,8 @@ class GearDynamics:
 
     ``values``: parameter values (:mod:`gear_vib_sim.physics.params`; defaults: Tables 2 and 4).
     ``mesh``: a mesh stiffness model with ``pair`` and ``contacts(theta)``
-    (:class:`gear_vib_sim.physics.stiffness.MeshStiffness`, built from ``values`` when None).
+    (:class:`gear_vib_sim.physics.stiffness.MeshStiffness`, built from ``values`` when None;
+    the FE pair curves of :mod:`.fem_calibrated` with ``stiffness_model: fem_calibrated``).
     ``drive_damping_ratio``: damping ratio of the speed controller (1: critical; 0 leaves a
     conservative torsional spring, used by the energy test).
     """
@@ -101,6 +102,9 @@ class GearDynamics:
                  drive_damping_ratio: float = 1.0):
         v = resolve(values)
         self.values = v
+        if mesh is None and v['stiffness_model'] == 'fem_calibrated':
+            from .fem_calibrated import mesh_model
+            mesh = mesh_model(v, 'fem_calibrated')
         if mesh is None:
             from .stiffness import Crack, MeshStiffness
             mesh = MeshStiffness(GearPair.from_params(v), Crack.from_params(v))

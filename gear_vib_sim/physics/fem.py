@@ -56,9 +56,8 @@ from .params import ParameterError
 from .stiffness import Crack, hertz_stiffness, MeshStiffness
 
 __all__ = ['FeSettings', 'ToothFe', 'tooth_outline', 'tooth_only_compliance',
-           'solve_plane_elasticity',
-           'tooth_compliance', 'pair_stiffness_fe', 'contact_positions', 'elastic_constants',
-           'analytical_parts']
+           'solve_plane_elasticity', 'tooth_compliance', 'pair_stiffness_fe',
+           'contact_positions', 'elastic_constants', 'load_direction', 'analytical_parts']
 
 
 @dataclass(frozen=True)
@@ -551,8 +550,7 @@ def tooth_compliance(gear: Gear, youngs_modulus: float, poisson_ratio: float, ro
     """
     roll = np.atleast_1d(np.asarray(roll, dtype=float))
     p, t, a_idx, b_idx = _mesh(gear, settings, roll, crack, depth)
-    a1 = roll - gear.alpha2
-    dirs = np.stack([-np.cos(a1), -np.sin(a1)], axis=1)
+    dirs = load_direction(gear, roll)
     r_int = gear.bore_radius
     loads = [{a: d} for a, d in zip(a_idx, dirs)]
     reads = list(zip(b_idx, dirs))
@@ -578,7 +576,6 @@ def tooth_only_compliance(gear: Gear, youngs_modulus: float, poisson_ratio: floa
     ds = settings.size * gear.module
     outline = tooth_outline(gear, ds, roll)
     y_c, h_c = gear.involute_point(roll)
-    a1 = roll - gear.alpha2
     g = _Pslg([], [])
     chord = _segment(outline[-1], outline[0], ds)
     g.add_chain([*outline, *chord[1:-1]], closed=True)
@@ -587,13 +584,24 @@ def tooth_only_compliance(gear: Gear, youngs_modulus: float, poisson_ratio: floa
     tri = triangle.triangulate({'vertices': np.array(g.vertices),
                                 'segments': np.array(g.segments)}, f'pq30a{ds ** 2 / 8:.6e}')
     p, t = tri['vertices'].T, tri['triangles'].T
-    dirs = np.stack([-np.cos(a1), -np.sin(a1)], axis=1)
+    dirs = load_direction(gear, roll)
     y_root = outline[0, 1]
     out, _ = solve_plane_elasticity(
         p, t, youngs_modulus, poisson_ratio, settings.plane,
         lambda x: x[1] < y_root + 1e-9 * gear.module, [{a: d} for a, d in zip(a_idx, dirs)],
         list(zip(b_idx, dirs)))
     return ToothFe(roll, np.diag(out).copy(), p.shape[1], t.shape[1])
+
+
+def load_direction(gear: Gear, roll) -> np.ndarray:
+    """
+    Unit force direction on the tooth at contact roll angles ``roll``: (n, 2), tooth axes.
+
+    Along the line of action into the flank, (-cos a1, -sin a1) with the load angle
+    a1 = t_c - alpha2 (Eq. 3): the bending component F cos a1, the axial F sin a1.
+    """
+    a1 = np.atleast_1d(np.asarray(roll, dtype=float)) - gear.alpha2
+    return np.stack([-np.cos(a1), -np.sin(a1)], axis=1)
 
 
 def contact_positions(pair: GearPair) -> dict[str, float]:

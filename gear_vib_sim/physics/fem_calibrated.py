@@ -104,6 +104,12 @@ def mesh_model(values: Mapping[str, Any] | None = None,
     if stiffness_model == 'analytical':
         return MeshStiffness(pair, crack)
     if stiffness_model == 'fem_calibrated':
+        try:
+            import skfem  # noqa: F401
+            import triangle  # noqa: F401
+        except ImportError as exc:
+            raise ParameterError('stiffness_model', "'fem_calibrated' needs the 'fem' extra "
+                                                    f'(scikit-fem, triangle): {exc}') from None
         return FeTabulatedStiffness(pair, crack)
     raise ParameterError('stiffness_model', f'must be one of {", ".join(STIFFNESS_MODELS)}, '
                                             f'not {stiffness_model!r}')
