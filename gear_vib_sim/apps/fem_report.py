@@ -31,7 +31,7 @@ TABLE3_VARIANTS = (
     ('as configured', {}, 'strain'),
     ('bores 5.7 / 4.7 mm', {'pinion_bore_radius_m': 0.0057, 'gear_bore_radius_m': 0.0047},
      'strain'),
-    ('root fillet 0.25 m', {'root_fillet_radius_coeff': 0.25}, 'strain'),
+    ('root fillet 0.25 module', {'root_fillet_radius_coeff': 0.25}, 'strain'),
     ('plane stress', {}, 'stress'),
 )
 

@@ -595,7 +595,7 @@ def tooth_only_compliance(gear: Gear, youngs_modulus: float, poisson_ratio: floa
 
 def load_direction(gear: Gear, roll) -> np.ndarray:
     """
-    Unit force direction on the tooth at contact roll angles ``roll``: (n, 2), tooth axes.
+    Return the unit force direction on the tooth at contact roll angles ``roll`` (n, 2).
 
     Along the line of action into the flank, (-cos a1, -sin a1) with the load angle
     a1 = t_c - alpha2 (Eq. 3): the bending component F cos a1, the axial F sin a1.

@@ -113,4 +113,3 @@ def mesh_model(values: Mapping[str, Any] | None = None,
         return FeTabulatedStiffness(pair, crack)
     raise ParameterError('stiffness_model', f'must be one of {", ".join(STIFFNESS_MODELS)}, '
                                             f'not {stiffness_model!r}')
-
