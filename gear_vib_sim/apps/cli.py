@@ -20,7 +20,7 @@ Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.ph
 ``-p name:=value`` overrides one parameter, with the same syntax as ``ros2 run``.
 
     gear-vib stiffness [--params-file F] [-p name:=value ...] [--json] [--table3]
-                       [--fem [--fem-plane strain|stress]]
+                       [--fem [--fem-plane strain|stress]] [--fem-plot PNG]
     gear-vib params [--markdown]
     gear-vib simulate [--params-file F] [-p name:=value ...] --duration S --out PATH ...
                       [--channels A,B] [--dtype float32] [--chunk-s S] [--t0-ns NS]
@@ -172,6 +172,9 @@ def _cmd_stiffness(args: argparse.Namespace) -> int:
         if args.fem:
             from .fem_report import print_fem_report
             print_fem_report(report['fem'])
+    if args.fem_plot:
+        from .fem_report import plot_fem
+        plot_fem(values, args.fem_plot)
     return 0
 
 
@@ -385,6 +388,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "(needs the 'fem' extra; docs/fem.md)")
     st.add_argument('--fem-plane', choices=('strain', 'stress'), default='strain',
                     help='plane strain (default) or plane stress for --fem')
+    st.add_argument('--fem-plot', metavar='PNG', help='draw the FE mesh and pair curves '
+                                                      '(docs/fem.png; needs plot and fem)')
     st.add_argument('--points-per-mesh', type=int, default=64, metavar='N',
                     help='angular resolution of the mesh curve (default 64)')
     st.set_defaults(func=_cmd_stiffness)

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ['fem_report', 'print_fem_report', 'TABLE3_VARIANTS']
+__all__ = ['fem_report', 'print_fem_report', 'plot_fem', 'TABLE3_VARIANTS']
 
 # variants of the configured pair printed with --table3 --fem (docs/fem.md)
 TABLE3_VARIANTS = (
@@ -92,3 +92,55 @@ def print_fem_report(rep: dict[str, Any]) -> None:
             print(f"{r['case']:34s} {cells}")
         for r in block['rows']:
             _print_positions(r['detail'], f"  {block['variant']}, {r['case']}")
+
+
+def plot_fem(values: dict[str, Any], path: str) -> None:
+    """
+    Draw docs/fem.png: the mesh at the cracked tooth and the pair curves, FE vs analytical.
+
+    (a) the whole-gear mesh of the pinion near tooth 0 with crack 2 of Table 3 as a slit,
+    the contact points and read points of the five positions; (b) the pair stiffness over
+    the path of contact, healthy and crack 2, analytical (Eqs. 14, 17) and FE (17
+    positions, :class:`~gear_vib_sim.physics.fem_calibrated.FeTabulatedStiffness`).
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from ..physics.fem import body_mesh, contact_positions
+    from ..physics.fem_calibrated import _nodes, mesh_model
+    from ..physics.paper import TABLE3
+    from ..physics.fem_table import table3_values
+
+    v2 = table3_values(values, TABLE3[2])
+    analytical, fe = mesh_model(v2), mesh_model(v2, 'fem_calibrated')
+    pair, crack = analytical.pair, analytical.crack
+    s5 = np.array(list(contact_positions(pair).values()))
+    t1, _ = pair.roll_angles(s5)
+    p, t = body_mesh(pair.pinion, t1, crack, crack.depth)
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.6), width_ratios=[1, 1.5])
+    ax.triplot(p[0] * 1e3, p[1] * 1e3, t.T, lw=0.25, color='0.3')
+    y_c, h_c = pair.pinion.involute_point(t1)
+    ax.plot(h_c * 1e3, y_c * 1e3, 'o', color='tab:red', ms=4, label='contact points')
+    ax.plot(0 * y_c, pair.pinion.base_radius / np.cos(t1 - pair.pinion.alpha2) * 1e3, 's',
+            color='tab:blue', ms=3, label='read points (centre line)')
+    ax.set(xlim=(-4.5, 4.5), ylim=(24.0, 32.5), aspect='equal', xlabel='x (mm)',
+           ylabel='y (mm)', title='(a) pinion mesh, crack 2 as a slit')
+    ax.legend(loc='lower left', fontsize=7)
+    s = np.linspace(pair.s_start, pair.s_end, 300)
+    nodes = _nodes(pair, fe.n_table)
+    for cracked, style, name in ((False, '-', 'healthy'), (True, '--', 'crack 2')):
+        bx.plot(s * 1e3, analytical.pair_stiffness(s, cracked) / 1e8, style, color='tab:gray',
+                label=f'analytical, {name}')
+        bx.plot(s * 1e3, fe.pair_stiffness(s, cracked) / 1e8, style, color='tab:green',
+                label=f'FE, {name}')
+        bx.plot(nodes * 1e3, fe.pair_stiffness(nodes, cracked) / 1e8, '.', color='tab:green')
+    lo, hi = analytical.single_contact_zone()
+    bx.axvspan(lo * 1e3, hi * 1e3, color='0.92', zorder=0, label='single contact')
+    bx.set(xlabel='s, position on the line of action (mm)', ylabel='pair stiffness (1e8 N/m)',
+           title='(b) one tooth pair over its path of contact')
+    bx.legend(fontsize=7, loc='lower center')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -57,7 +57,8 @@ from .stiffness import Crack, hertz_stiffness, MeshStiffness
 
 __all__ = ['FeSettings', 'ToothFe', 'tooth_outline', 'tooth_only_compliance',
            'solve_plane_elasticity', 'tooth_compliance', 'pair_stiffness_fe',
-           'contact_positions', 'elastic_constants', 'load_direction', 'analytical_parts']
+           'contact_positions', 'elastic_constants', 'load_direction', 'analytical_parts',
+           'body_mesh']
 
 
 @dataclass(frozen=True)
@@ -591,6 +592,14 @@ def tooth_only_compliance(gear: Gear, youngs_modulus: float, poisson_ratio: floa
         lambda x: x[1] < y_root + 1e-9 * gear.module, [{a: d} for a, d in zip(a_idx, dirs)],
         list(zip(b_idx, dirs)))
     return ToothFe(roll, np.diag(out).copy(), p.shape[1], t.shape[1])
+
+
+def body_mesh(gear: Gear, roll, crack: Crack | None = None, depth: float = 0.0,
+              settings: FeSettings = FeSettings()):
+    """Return the mesh :func:`tooth_compliance` solves on: points (2, n) m, triangles (3, m)."""
+    p, t, _, _ = _mesh(gear, settings, np.atleast_1d(np.asarray(roll, dtype=float)), crack,
+                       depth)
+    return p, t
 
 
 def load_direction(gear: Gear, roll) -> np.ndarray:
