@@ -34,13 +34,16 @@ at the end (see docs/recording.md for what a reader gets after a crash).
 from __future__ import annotations
 
 from pathlib import Path
+import struct
+from typing import Sequence
 
 import numpy as np
 
 from .streaming import RecordingWriter, RunInfo
 from ..signal_processing.fault_state import FAULT_STATE_FIELDS
 
-__all__ = ['BagWriter', 'VIBRATION_TOPIC', 'FAULT_STATE_TOPIC', 'MSGTYPE']
+__all__ = ['BagWriter', 'VIBRATION_TOPIC', 'FAULT_STATE_TOPIC', 'MSGTYPE',
+           'float64_multiarray_cdr']
 
 VIBRATION_TOPIC = '/vibration'
 FAULT_STATE_TOPIC = '/fault_state'
@@ -61,6 +64,47 @@ def _qos(reliable: bool, transient_local: bool, depth: int):
                liveliness_lease_duration=never, avoid_ros_namespace_conventions=False)
 
 
+_CDR_LE = b'\x00\x01\x00\x00'      # encapsulation header: plain CDR, little endian
+
+
+def _cdr_string(text: str, pos: int) -> tuple[bytes, int]:
+    """Return a CDR string at body offset ``pos`` (uint32 length with NUL, bytes, NUL)."""
+    raw = text.encode()
+    out = struct.pack('<I', len(raw) + 1) + raw + b'\x00'
+    return out, pos + len(out)
+
+
+def float64_multiarray_cdr(dims: Sequence[tuple[str, int, int]], data: np.ndarray,
+                           data_offset: int = 0) -> bytes:
+    """
+    Return a ``std_msgs/msg/Float64MultiArray`` serialised as ROS 2 CDR (little endian).
+
+    The bytes ``rosbags``' generic serialiser gives for the same message (tested), built
+    in one go: the encapsulation header, ``layout.dim`` as (label, size, stride) triples,
+    ``layout.data_offset``, then ``data`` (any shape, flattened in C order) as a sequence of
+    float64 whose elements start on an 8-byte boundary of the body (no padding when it is
+    empty).  ``data`` is copied once, into the result.
+
+    References
+    ----------
+    OMG, "Common Object Request Broker Architecture (CORBA) Specification, Version 3.3,
+    Part 2", section 9.3 (CDR: primitive alignment, strings, sequences).
+
+    """
+    parts, pos = [_CDR_LE, struct.pack('<I', len(dims))], 4
+    for label, size, stride in dims:
+        text, pos = _cdr_string(label, pos)
+        pad = -pos % 4
+        parts += [text, b'\x00' * pad, struct.pack('<II', size, stride)]
+        pos += pad + 8
+    values = np.ascontiguousarray(data, dtype='<f8')
+    parts.append(struct.pack('<II', data_offset, values.size))
+    pos += 8
+    if values.size:
+        parts += [b'\x00' * (-pos % 8), memoryview(values).cast('B')]
+    return b''.join(parts)
+
+
 class BagWriter(RecordingWriter):
     """A rosbag2 directory in MCAP storage with the ``vibration`` and ``fault_state`` topics."""
 
@@ -76,9 +120,6 @@ class BagWriter(RecordingWriter):
         self.info = info
         store = get_typestore(Stores.ROS2_JAZZY)
         self._store = store
-        self._msg = store.types[MSGTYPE]
-        self._layout = store.types['std_msgs/msg/MultiArrayLayout']
-        self._dim = store.types['std_msgs/msg/MultiArrayDimension']
         self._writer = Writer(self.path, version=BAG_VERSION,
                               storage_plugin=StoragePlugin.MCAP)
         self._writer.open()
@@ -90,17 +131,15 @@ class BagWriter(RecordingWriter):
             offered_qos_profiles=[_qos(True, True, 1)])
         self._channel_label = ','.join(info.labels)
 
-    def _message(self, samples_label: str, columns: str, rows: np.ndarray) -> bytes:
+    @staticmethod
+    def _message(samples_label: str, columns: str, rows: np.ndarray) -> bytes:
+        """Return the CDR of one block (n, c) in the layout of :mod:`...stream`."""
         n, c = rows.shape
-        msg = self._msg(
-            layout=self._layout(dim=[self._dim(label=samples_label, size=n, stride=n * c),
-                                     self._dim(label=columns, size=c, stride=c)],
-                                data_offset=0),
-            data=np.ascontiguousarray(rows, dtype=np.float64).reshape(-1))
-        return self._store.serialize_cdr(msg, MSGTYPE)
+        return float64_multiarray_cdr([(samples_label, n, n * c), (columns, c, c)], rows)
 
     def write_chunk(self, first_index, rows, fault_states) -> None:
         info, spm = self.info, self.info.samples_per_message
+        rows = np.ascontiguousarray(rows, dtype='<f8')
         faults = dict(fault_states)
         for a in range(0, rows.shape[0], spm):
             idx = first_index + a
