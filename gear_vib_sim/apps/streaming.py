@@ -193,17 +193,7 @@ def simulate_to(values: Mapping[str, Any], channels: Sequence[str], duration_s: 
         done = 0
         while done < total:
             end = min(done + chunk, total)
-            parts, faults, pos = [], [], done
-            while pos < end:
-                if pos % fault_every == 0:
-                    row = fault_state_row(values, sim.nominal_rpm,
-                                          info.stamp(pos).time_ns() * 1e-9)
-                    faults.append((pos, row))
-                stop = min(end, (pos // fault_every + 1) * fault_every)
-                parts.append(sim.step(stop - pos))
-                pos = stop
-            block = {c: np.concatenate([p[c] for p in parts]) for c in names}
-            _, rows = stream.encode(block, units, names, info.stamp(done))
+            rows, faults = _chunk(sim, values, info, fault_every, done, end)
             for w in opened:
                 w.write_chunk(done, rows, faults)
             done = end
@@ -216,3 +206,29 @@ def simulate_to(values: Mapping[str, Any], channels: Sequence[str], duration_s: 
     for w in opened:
         w.close()
     return info
+
+
+def _chunk(sim: Simulator, values: Mapping[str, Any], info: RunInfo, fault_every: int,
+           start: int, end: int) -> tuple[np.ndarray, list[tuple[int, list[float]]]]:
+    """
+    Step samples [start, end) and return their (n, c) rows and fault-state rows.
+
+    The rows of :func:`gear_vib_sim.signal_processing.stream.encode` with the chunk's
+    stamp (``time_s`` from the stamp's exact times), each channel written once into its
+    column; the simulator is stepped up to each fault-state row on the way.
+    """
+    names = info.channels
+    rows = np.empty((end - start, len(names)))
+    faults, pos = [], start
+    while pos < end:
+        if pos % fault_every == 0:
+            faults.append((pos, fault_state_row(values, sim.nominal_rpm,
+                                                info.stamp(pos).time_ns() * 1e-9)))
+        stop = min(end, (pos // fault_every + 1) * fault_every)
+        part = sim.step(stop - pos)
+        for i, c in enumerate(names):
+            if c != stream.TIME:
+                rows[pos - start:stop - start, i] = part[c]
+        pos = stop
+    rows[:, names.index(stream.TIME)] = info.stamp(start).times_ns(end - start) * 1e-9
+    return rows, faults
