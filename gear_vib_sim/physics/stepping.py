@@ -61,11 +61,11 @@ Pure module: no ROS import.
 """
 from __future__ import annotations
 
+import importlib.util
 import math
 from typing import Sequence
 
 import numpy as np
-import scipy.signal
 
 from .equations import (GearDynamics, NQ, NX, NZ, SEARCH, SIDE, state_channels,
                         state_derivative, TWO_PI)
@@ -395,6 +395,7 @@ class SteppingModel:
             return
         rate = self.sample_rate * self.substeps
         width = max(self.sample_rate - 2 * cutoff_hz, 0.02 * self.sample_rate) / (0.5 * rate)
+        import scipy.signal      # here: its import takes about a second, the table path skips it
         numtaps, beta = scipy.signal.kaiserord(80.0, width)
         half = int(math.ceil((numtaps / 2 + 3) / self.substeps)) * self.substeps
         lowpass = scipy.signal.firwin(2 * (half - 3), 0.5 * self.sample_rate,
@@ -710,17 +711,43 @@ def _decimate_py(raw, fir, start, sub, out):
             out[c, s] = acc
 
 
-try:                         # the kernels compiled (a step costs a few hundred flops)
-    import numba
-    _taylor = numba.njit(cache=True, nogil=True)(_taylor_py)
-    _chain = numba.njit(cache=True, nogil=True)(_chain_py)
-    _decimate = numba.njit(cache=True, nogil=True)(_decimate_py)
-    COMPILED = True
-except ImportError:          # plain Python: correct, far slower than real time
-    _taylor = _taylor_py
-    _chain = _chain_py
-    _decimate = _decimate_py
-    COMPILED = False
+COMPILED = importlib.util.find_spec('numba') is not None
+"""True when numba is installed: the kernels run compiled (loaded at their first call)."""
+
+
+def _load_kernels() -> None:
+    """
+    Bind the kernels: numba's compiled ones (from its cache), else the plain functions.
+
+    Called at the first call of a kernel, so that a process on the tabulated path never
+    imports numba (a few tenths of a second).
+    """
+    global _taylor, _chain, _decimate, COMPILED
+    try:                     # the kernels compiled (a step costs a few hundred flops)
+        import numba
+    except ImportError:      # plain Python: correct, far slower than real time
+        _taylor, _chain, _decimate, COMPILED = _taylor_py, _chain_py, _decimate_py, False
+        return
+    jit = numba.njit(cache=True, nogil=True)
+    _taylor, _chain, _decimate = jit(_taylor_py), jit(_chain_py), jit(_decimate_py)
+
+
+def _taylor(*args):
+    """:func:`_taylor_py`, compiled once the kernels are loaded (:func:`_load_kernels`)."""
+    _load_kernels()
+    return _taylor(*args)
+
+
+def _chain(*args):
+    """:func:`_chain_py`, compiled once the kernels are loaded (:func:`_load_kernels`)."""
+    _load_kernels()
+    return _chain(*args)
+
+
+def _decimate(*args):
+    """:func:`_decimate_py`, compiled once the kernels are loaded (:func:`_load_kernels`)."""
+    _load_kernels()
+    return _decimate(*args)
 
 
 def warm_up() -> None:
