@@ -19,8 +19,18 @@ Applications on top of the core and the ROS layer.
 (:mod:`.recording`): ``Recording``, ``save_recording``, ``load_recording``; the indicator
 report of a recording (:mod:`.report`): ``indicator_report``; the paper's figures
 (:mod:`.figures`, needs matplotlib): ``make_figures``.
+
+Importing this package sets one BLAS thread for the process (before numpy loads), as
+:mod:`gear_vib_sim.ros` does: the model build exponentiates thousands of 13 x 13
+matrices one by one, and OpenBLAS's threads, woken and idling for each, make it several
+times slower than one thread (docs/recording.md).
 """
-from .._lazy import lazy_exports
+import os
+
+for _var in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS'):
+    os.environ.setdefault(_var, '1')
+
+from .._lazy import lazy_exports  # noqa: E402 - after the BLAS setting, on purpose
 
 _EXPORTS = {
     'main': 'cli',
