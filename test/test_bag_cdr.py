@@ -25,6 +25,7 @@ import subprocess
 import sys
 
 from gear_vib_sim.apps.bag import float64_multiarray_cdr
+from gear_vib_sim.signal_processing.stream import Stamp
 import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader
@@ -70,15 +71,21 @@ def test_every_message_of_a_simulated_bag_is_what_rosbags_would_write(tmp_path):
     bag = tmp_path / 'bag'
     proc = subprocess.run([sys.executable, '-m', 'gear_vib_sim.apps.cli', 'simulate',
                            '--duration', '1.23', '--chunk-s', '0.5', '--out', str(bag),
-                           '--quiet', '-p', 'noise_accel_mps2:=1.0', '-p',
+                           '--quiet', '--t0-ns', '1700000000123456789', '-p',
+                           'noise_accel_mps2:=1.0', '-p',
                            'fault_state_period_s:=0.4'],
                           cwd=ROOT, capture_output=True, text=True, timeout=300,
                           env=dict(os.environ, PYTHONPATH=str(ROOT)))
     assert proc.returncode == 0, proc.stderr
     counts = {}
     with Reader(bag) as reader:
-        for conn, _, raw in reader.messages():
+        for conn, log_ns, raw in reader.messages():
             msg = STORE.deserialize_cdr(raw, conn.msgtype)
+            # logged when the node would publish it: after its last sample (vibration),
+            # at its first (fault_state)
+            stamp = Stamp.parse(msg.layout.dim[0].label)
+            after = msg.layout.dim[0].size if conn.topic == '/vibration' else 0
+            assert log_ns == stamp.time_ns(after), conn.topic
             again = generic([(d.label, d.size, d.stride) for d in msg.layout.dim], msg.data,
                             msg.layout.data_offset)
             assert bytes(raw) == again, conn.topic

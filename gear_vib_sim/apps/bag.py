@@ -141,17 +141,21 @@ class BagWriter(RecordingWriter):
         info, spm = self.info, self.info.samples_per_message
         rows = np.ascontiguousarray(rows, dtype='<f8')
         faults = dict(fault_states)
-        for a in range(0, rows.shape[0], spm):
+        n = rows.shape[0]
+        # the times of every sample and of the one after the last, at once (Stamp.time_ns
+        # of each, from the same exact integer arithmetic)
+        ns = info.stamp(first_index).times_ns(n + 1)
+        times = [int(t) for t in ns[:n:spm]] + [int(ns[n])]     # message starts, end
+        for j, a in enumerate(range(0, n, spm)):
             idx = first_index + a
+            label = info.stamp(idx).label()
             if idx in faults:
-                stamp = info.stamp(idx)
-                self._writer.write(self._fault, stamp.time_ns(), self._message(
-                    stamp.label(), ','.join(FAULT_STATE_FIELDS),
+                self._writer.write(self._fault, times[j], self._message(
+                    label, ','.join(FAULT_STATE_FIELDS),
                     np.asarray([faults[idx]], dtype=np.float64)))
             part = rows[a:a + spm]
-            stamp = info.stamp(idx)
-            self._writer.write(self._vib, stamp.time_ns(part.shape[0]),
-                               self._message(stamp.label(), self._channel_label, part))
+            self._writer.write(self._vib, times[j + 1],
+                               self._message(label, self._channel_label, part))
 
     def close(self) -> None:
         if self._writer is not None:
