@@ -18,9 +18,13 @@ Recordings as HDF5 files (h5py): chunked, compressed, readable while they grow.
 Layout of a file (every name is an HDF5 path):
 
 * ``/<channel>`` (``time_s``, ``pinion_angle``, ``pinion_y_accel``, ...): one 1-D dataset
-  per channel, chunked along time (one chunk per written chunk of the run), gzip level 1
-  after the byte shuffle; attributes ``unit`` and ``label`` (the vibration topic's channel
-  label).  ``time_s`` and ``pinion_angle`` are float64, the others the run's ``dtype``.
+  per channel, chunked along time (one chunk per written chunk of the run), HDF5's gzip
+  (deflate) filter after its byte shuffle; attributes ``unit`` and ``label`` (the
+  vibration topic's channel label).  ``time_s`` and ``pinion_angle`` are float64, the
+  others the run's ``dtype``.  The writer shuffles and deflates each chunk itself and
+  hands it to HDF5 as stored (:func:`encode_chunk`): with ISA-L (the ``isal`` package)
+  when it is installed, ten times faster than zlib for about 10 % more bytes, else with
+  zlib.  Any HDF5 reader decodes either (docs/recording.md).
 * ``/fault_state/<field>``: the labels as a time series, one entry per fault-state row
   (:data:`~gear_vib_sim.signal_processing.fault_state.FAULT_STATE_FIELDS`), and
   ``/fault_state/sample_index``: the first sample each row holds for.
@@ -43,9 +47,42 @@ import numpy as np
 from .streaming import EXACT_CHANNELS, RecordingWriter, RunInfo
 from ..signal_processing.fault_state import FAULT_STATE_FIELDS
 
-__all__ = ['Hdf5Writer', 'FORMAT']
+__all__ = ['Hdf5Writer', 'FORMAT', 'encode_chunk']
 
 FORMAT = 'gear_vib_sim recording 1'
+ISAL_LEVEL = 2       # ISA-L's levels 1 and 2 run alike, 3 takes ten times longer
+ZLIB_LEVEL = 1
+
+
+def _deflate():
+    """Return the deflate function (bytes -> zlib stream): ISA-L's if installed, else zlib's."""
+    try:
+        from isal import isal_zlib
+    except ImportError:
+        import zlib
+        return lambda raw: zlib.compress(raw, ZLIB_LEVEL)
+    return lambda raw: isal_zlib.compress(raw, ISAL_LEVEL)
+
+
+def encode_chunk(values: np.ndarray, deflate=None) -> bytes:
+    """
+    Return a chunk as HDF5 stores it through the shuffle then the deflate filter.
+
+    The shuffle filter groups byte k of every element (all first bytes, then all second
+    bytes, ...); the deflate filter stores a zlib stream (RFC 1950) of that.  ``values``:
+    the chunk's elements (1-D, in the dataset's type); ``deflate``: bytes -> zlib stream
+    (default: ISA-L level :data:`ISAL_LEVEL` if installed, else zlib level
+    :data:`ZLIB_LEVEL`).
+
+    References
+    ----------
+    The HDF Group, "HDF5 User's Guide", chapter "HDF5 Datasets", section "Data
+    Pipeline Filters" (shuffle: H5Z_FILTER_SHUFFLE, deflate: H5Z_FILTER_DEFLATE).
+
+    """
+    a = np.ascontiguousarray(values)
+    shuffled = a.view(np.uint8).reshape(-1, a.itemsize).T.tobytes()
+    return (deflate or _deflate())(shuffled)
 
 
 def _attr(value):
@@ -55,6 +92,17 @@ def _attr(value):
             return ','.join(value)
         return np.asarray(value, dtype=np.float64)
     return value
+
+
+def _append(ds, values) -> None:
+    """Append ``values`` to the 1-D dataset ``ds`` (HDF5's write, without h5py's indexing)."""
+    from h5py import h5s
+    data = np.ascontiguousarray(values, dtype=ds.dtype)
+    m = ds.shape[0]
+    ds.resize((m + len(data),))
+    space = ds.id.get_space()
+    space.select_hyperslab((m,), (len(data),))
+    ds.id.write(h5s.create_simple((len(data),)), space, data)
 
 
 class Hdf5Writer(RecordingWriter):
@@ -97,21 +145,27 @@ class Hdf5Writer(RecordingWriter):
                                                  dtype=np.int64, chunks=(64,))
         f.swmr_mode = True
         self._n = 0
+        self._deflate = _deflate()
 
     def write_chunk(self, first_index, rows, fault_states) -> None:
         n = rows.shape[0]
+        chunk = self._sets[0].chunks[0]
+        whole = self._n % chunk == 0 and n <= chunk    # the run's chunks always are
         for i in range(len(self._sets) - 1, -1, -1):   # time_s (column 0) last
             ds = self._sets[i]
             ds.resize((self._n + n,))
-            ds[self._n:] = rows[:, i]
+            if not whole:                                # HDF5's own filters
+                ds[self._n:] = rows[:, i]
+                continue
+            part = np.zeros(chunk, dtype=ds.dtype)      # a whole chunk, padded at the end
+            with np.errstate(over='ignore'):            # beyond float32: inf, as HDF5 does
+                part[:n] = rows[:, i]
+            ds.id.write_direct_chunk((self._n,), encode_chunk(part, self._deflate))
         if fault_states:
-            m = self._fault_index.shape[0]
-            k = len(fault_states)
-            self._fault_index.resize((m + k,))
-            self._fault_index[m:] = [idx for idx, _ in fault_states]
+            _append(self._fault_index, [idx for idx, _ in fault_states])
+            table = np.asarray([row for _, row in fault_states], dtype=np.float64)
             for j, ds in enumerate(self._fault_sets):
-                ds.resize((m + k,))
-                ds[m:] = [row[j] for _, row in fault_states]
+                _append(ds, table[:, j])
         self._n += n
         self._file.flush()
 
