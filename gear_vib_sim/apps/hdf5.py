@@ -98,11 +98,12 @@ def _append(ds, values) -> None:
     """Append ``values`` to the 1-D dataset ``ds`` (HDF5's write, without h5py's indexing)."""
     from h5py import h5s
     data = np.ascontiguousarray(values, dtype=ds.dtype)
-    m = ds.shape[0]
-    ds.resize((m + len(data),))
-    space = ds.id.get_space()
+    dsid = ds.id
+    m = dsid.shape[0]
+    dsid.set_extent((m + len(data),))
+    space = dsid.get_space()
     space.select_hyperslab((m,), (len(data),))
-    ds.id.write(h5s.create_simple((len(data),)), space, data)
+    dsid.write(h5s.create_simple((len(data),)), space, data)
 
 
 class Hdf5Writer(RecordingWriter):
