@@ -17,6 +17,7 @@ Benchmark: ``gear-vib simulate`` to disk, whole process, against the .npz baseli
 
     python bench/bench_recording.py [--minutes 1,10] [--npz-minutes 1]
                                     [--baseline-tree DIR] [--repeat N]
+    python bench/bench_recording.py --deflate
 
 Runs each case in its own process (imports, model build and file writing included) with
 the simulator node's 8 default channels (plus time_s and pinion_angle) at 51.2 kHz and
@@ -31,6 +32,11 @@ With ``--baseline-tree DIR`` (another checkout of the package, e.g. a ``git work
 of an older commit) each case runs from that tree and from this one alternately,
 ``--repeat`` times each, with the same interpreter and invocation; the medians are
 printed with their ratio (this tree over the baseline).
+
+With ``--deflate``: the HDF5 writer's compression choice, one simulated second of the
+same channels (float32, ``time_s`` and ``pinion_angle`` float64) shuffled as HDF5 does,
+deflated by zlib and ISA-L at their fast levels, without and with measurement noise:
+CPU ms per simulated second (best of 5) and bytes per simulated second.
 """
 import argparse
 import os
@@ -84,6 +90,40 @@ def cases(d: Path, m: float, npz: bool):
     return out
 
 
+def deflate_table() -> None:
+    """Print the deflate speed and size of one simulated second (``--deflate``)."""
+    import zlib
+
+    import numpy as np
+
+    from gear_vib_sim.apps.hdf5 import encode_chunk
+    from gear_vib_sim.physics.params import DEFAULT_CHANNELS, resolve
+    from gear_vib_sim.physics.simulator import Simulator
+    coders = [('zlib', zlib.compress, lv) for lv in (1, 2, 6)]
+    try:
+        from isal import isal_zlib
+        coders += [('isal', isal_zlib.compress, lv) for lv in (0, 1, 2, 3)]
+    except ImportError:
+        print('(isal is not installed: zlib only)')
+    print(f"{'noise m/s^2':>11s} {'deflate':>8s} {'level':>5s} {'CPU ms/s':>8s} "
+          f"{'MB/s':>6s}")
+    for noise in (0.0, 3.0):
+        sim = Simulator(resolve({'noise_accel_mps2': noise}),
+                        channels=['time_s', 'pinion_angle', *DEFAULT_CHANNELS])
+        block = sim.step(int(sim.sample_rate))
+        cols = [v.astype(np.float64 if c in ('time_s', 'pinion_angle') else np.float32)
+                for c, v in block.items()]
+        print(f"{noise:11g} {'none':>8s} {'':>5s} {'':>8s} "
+              f'{sum(c.nbytes for c in cols) / 1e6:6.3f}')
+        for name, fn, level in coders:
+            best, size = float('inf'), 0
+            for _ in range(5):
+                t = time.process_time()
+                size = sum(len(encode_chunk(c, lambda raw: fn(raw, level))) for c in cols)
+                best = min(best, time.process_time() - t)
+            print(f'{noise:11g} {name:>8s} {level:5d} {best * 1e3:8.1f} {size / 1e6:6.3f}')
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--minutes', default='1,10', help='simulated minutes, comma separated')
@@ -92,7 +132,12 @@ def main() -> int:
                     help='another checkout of the package to run side by side')
     ap.add_argument('--repeat', type=int, default=1, metavar='N',
                     help='runs of each case (and tree), medians printed (default 1)')
+    ap.add_argument('--deflate', action='store_true',
+                    help="print the HDF5 writer's deflate choices instead")
     args = ap.parse_args()
+    if args.deflate:
+        deflate_table()
+        return 0
     minutes = [float(m) for m in args.minutes.split(',')]
     npz_minutes = {float(m) for m in args.npz_minutes.split(',') if m}
     trees = [('this', ROOT)]
