@@ -34,13 +34,16 @@ at the end (see docs/recording.md for what a reader gets after a crash).
 from __future__ import annotations
 
 from pathlib import Path
+import struct
+from typing import Any, Sequence
 
 import numpy as np
 
 from .streaming import RecordingWriter, RunInfo
 from ..signal_processing.fault_state import FAULT_STATE_FIELDS
 
-__all__ = ['BagWriter', 'VIBRATION_TOPIC', 'FAULT_STATE_TOPIC', 'MSGTYPE']
+__all__ = ['BagWriter', 'VIBRATION_TOPIC', 'FAULT_STATE_TOPIC', 'MSGTYPE',
+           'float64_multiarray_cdr']
 
 VIBRATION_TOPIC = '/vibration'
 FAULT_STATE_TOPIC = '/fault_state'
@@ -61,12 +64,55 @@ def _qos(reliable: bool, transient_local: bool, depth: int):
                liveliness_lease_duration=never, avoid_ros_namespace_conventions=False)
 
 
+_CDR_LE = b'\x00\x01\x00\x00'      # encapsulation header: plain CDR, little endian
+
+
+def _cdr_string(text: str, pos: int) -> tuple[bytes, int]:
+    """Return a CDR string at body offset ``pos`` (uint32 length with NUL, bytes, NUL)."""
+    raw = text.encode()
+    out = struct.pack('<I', len(raw) + 1) + raw + b'\x00'
+    return out, pos + len(out)
+
+
+def float64_multiarray_cdr(dims: Sequence[tuple[str, int, int]], data: np.ndarray,
+                           data_offset: int = 0) -> bytes:
+    """
+    Return a ``std_msgs/msg/Float64MultiArray`` serialised as ROS 2 CDR (little endian).
+
+    The bytes ``rosbags``' generic serialiser gives for the same message (tested), built
+    in one go: the encapsulation header, ``layout.dim`` as (label, size, stride) triples,
+    ``layout.data_offset``, then ``data`` (any shape, flattened in C order) as a sequence of
+    float64 whose elements start on an 8-byte boundary of the body (no padding when it is
+    empty).  ``data`` is copied once, into the result.
+
+    References
+    ----------
+    OMG, "Common Object Request Broker Architecture (CORBA) Specification, Version 3.3,
+    Part 2", section 9.3 (CDR: primitive alignment, strings, sequences).
+
+    """
+    parts, pos = [_CDR_LE, struct.pack('<I', len(dims))], 4
+    for label, size, stride in dims:
+        text, pos = _cdr_string(label, pos)
+        pad = -pos % 4
+        parts += [text, b'\x00' * pad, struct.pack('<II', size, stride)]
+        pos += pad + 8
+    values = np.ascontiguousarray(data, dtype='<f8')
+    parts.append(struct.pack('<II', data_offset, values.size))
+    pos += 8
+    if values.size:
+        parts += [b'\x00' * (-pos % 8), memoryview(values).cast('B')]
+    return b''.join(parts)
+
+
 class BagWriter(RecordingWriter):
     """A rosbag2 directory in MCAP storage with the ``vibration`` and ``fault_state`` topics."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, monitor: Any = None) -> None:
         self.path = Path(path)
         self._writer = None
+        self.monitor = monitor       # a MonitorConfig: add the monitor's topics (.bag_monitor)
+        self._mon = None
 
     def begin(self, info: RunInfo) -> None:
         from rosbags.rosbag2 import StoragePlugin, Writer
@@ -76,9 +122,6 @@ class BagWriter(RecordingWriter):
         self.info = info
         store = get_typestore(Stores.ROS2_JAZZY)
         self._store = store
-        self._msg = store.types[MSGTYPE]
-        self._layout = store.types['std_msgs/msg/MultiArrayLayout']
-        self._dim = store.types['std_msgs/msg/MultiArrayDimension']
         self._writer = Writer(self.path, version=BAG_VERSION,
                               storage_plugin=StoragePlugin.MCAP)
         self._writer.open()
@@ -89,30 +132,37 @@ class BagWriter(RecordingWriter):
             FAULT_STATE_TOPIC, MSGTYPE, typestore=store,
             offered_qos_profiles=[_qos(True, True, 1)])
         self._channel_label = ','.join(info.labels)
+        if self.monitor is not None:
+            from .bag_monitor import BagMonitor
+            self._mon = BagMonitor(self._writer, store, self.monitor, info.t0_ns * 1e-9, _qos)
 
-    def _message(self, samples_label: str, columns: str, rows: np.ndarray) -> bytes:
+    @staticmethod
+    def _message(samples_label: str, columns: str, rows: np.ndarray) -> bytes:
+        """Return the CDR of one block (n, c) in the layout of :mod:`...stream`."""
         n, c = rows.shape
-        msg = self._msg(
-            layout=self._layout(dim=[self._dim(label=samples_label, size=n, stride=n * c),
-                                     self._dim(label=columns, size=c, stride=c)],
-                                data_offset=0),
-            data=np.ascontiguousarray(rows, dtype=np.float64).reshape(-1))
-        return self._store.serialize_cdr(msg, MSGTYPE)
+        return float64_multiarray_cdr([(samples_label, n, n * c), (columns, c, c)], rows)
 
     def write_chunk(self, first_index, rows, fault_states) -> None:
         info, spm = self.info, self.info.samples_per_message
+        rows = np.ascontiguousarray(rows, dtype='<f8')
         faults = dict(fault_states)
-        for a in range(0, rows.shape[0], spm):
+        n = rows.shape[0]
+        # the times of every sample and of the one after the last, at once (Stamp.time_ns
+        # of each, from the same exact integer arithmetic)
+        ns = info.stamp(first_index).times_ns(n + 1)
+        times = [int(t) for t in ns[:n:spm]] + [int(ns[n])]     # message starts, end
+        for j, a in enumerate(range(0, n, spm)):
             idx = first_index + a
+            label = info.stamp(idx).label()
             if idx in faults:
-                stamp = info.stamp(idx)
-                self._writer.write(self._fault, stamp.time_ns(), self._message(
-                    stamp.label(), ','.join(FAULT_STATE_FIELDS),
+                self._writer.write(self._fault, times[j], self._message(
+                    label, ','.join(FAULT_STATE_FIELDS),
                     np.asarray([faults[idx]], dtype=np.float64)))
             part = rows[a:a + spm]
-            stamp = info.stamp(idx)
-            self._writer.write(self._vib, stamp.time_ns(part.shape[0]),
-                               self._message(stamp.label(), self._channel_label, part))
+            self._writer.write(self._vib, times[j + 1],
+                               self._message(label, self._channel_label, part))
+            if self._mon is not None:
+                self._mon.on_message(times[j + 1], self._channel_label, label, part)
 
     def close(self) -> None:
         if self._writer is not None:

@@ -20,15 +20,22 @@ Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.ph
 ``-p name:=value`` overrides one parameter, with the same syntax as ``ros2 run``.
 
     gear-vib stiffness [--params-file F] [-p name:=value ...] [--json] [--table3]
+                       [--fem [--fem-plane strain|stress]] [--fem-plot PNG]
     gear-vib params [--markdown]
     gear-vib simulate [--params-file F] [-p name:=value ...] --duration S --out PATH ...
                       [--channels A,B] [--dtype float32] [--chunk-s S] [--t0-ns NS]
+                      [--monitor] [--monitor-params F]
+    gear-vib dataset SPEC.yaml --out DIR [--workers N | --scheduler tcp://HOST:PORT]
+                     [--dry-run] [--quiet]
     gear-vib indicators FILE.npz [--channel C] [--baseline HEALTHY.npz] [--ser-harmonic H]
                         [--tsa-angle A] [--revs FIRST:END] [--json]
     gear-vib figures --out DIR [--update-doc FILE.md]
     gear-vib simulator [--ros-args ...]
     gear-vib monitor [--ros-args ...]
     gear-vib demo [--duration S] [--real-time-factor R]
+    gear-vib record --out DIR [--namespace NS] [--topics A,B] [--duration S]
+    gear-vib play BAG [--rate R] [--clock [HZ]] [--topics A,B] [--start-offset S] [--loop]
+    gear-vib bag-reindex DIR
 """
 from __future__ import annotations
 
@@ -161,10 +168,19 @@ def _print_stiffness(report: dict[str, Any]) -> None:
 def _cmd_stiffness(args: argparse.Namespace) -> int:
     values = params_from_args(args)
     report = _stiffness_report(values, args.points_per_mesh, args.table3)
+    if args.fem:
+        from .fem_report import fem_report
+        report['fem'] = fem_report(values, args.table3, args.fem_plane)
     if args.json:
         print(json.dumps(report, indent=2))
     else:
         _print_stiffness(report)
+        if args.fem:
+            from .fem_report import print_fem_report
+            print_fem_report(report['fem'])
+    if args.fem_plot:
+        from .fem_report import plot_fem
+        plot_fem(values, args.fem_plot)
     return 0
 
 
@@ -187,6 +203,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         raise ParameterError('--channels', f'unknown channel(s) {", ".join(unknown)}; known: '
                              f'{", ".join(CHANNELS)}')
     writers = [writer_for(o, compress=args.compress) for o in outs]
+    if args.monitor or args.monitor_params:
+        _add_monitor(values, args, writers)
 
     def progress(done: int, total: int) -> None:
         if not args.quiet:
@@ -205,6 +223,23 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f'\nwrote {", ".join(outs)}: {len(info.channels)} channels x {info.samples} '
               f'samples at {info.sample_rate_hz:g} Hz', file=sys.stderr)
     return 0
+
+
+def _add_monitor(values: dict[str, Any], args: argparse.Namespace, writers: list) -> None:
+    """Give every bag of simulate --monitor the monitor's topics (apps/bag_monitor.py)."""
+    from .bag import BagWriter
+    from .bag_monitor import monitor_config
+    from ..signal_processing.monitor_config import check_param, MONITOR_TABLE
+    bags = [w for w in writers if isinstance(w, BagWriter)]
+    if not bags:
+        raise ParameterError('--monitor', 'needs a bag among the --out paths')
+    given = {}
+    for path in args.monitor_params:
+        given.update(load_params_file(path, 'monitor', specs=MONITOR_TABLE,
+                                      check=check_param))
+    config = monitor_config(values, given)
+    for w in bags:
+        w.monitor = config
 
 
 def _num(value: float | None, fmt: str) -> str:
@@ -276,6 +311,60 @@ def _cmd_figures(args: argparse.Namespace) -> int:
         print(f'gear-vib figures: {exc}', file=sys.stderr)
         return 2
     return 0
+
+
+# -- dataset ----------------------------------------------------------------------------
+def _add_dataset_command(sub) -> None:
+    ds = sub.add_parser('dataset', help='a labelled data set: a sweep of runs from a spec, '
+                                        'on a dask cluster, with a Parquet manifest '
+                                        '(docs/datasets.md; needs the [dataset] extra)')
+    ds.add_argument('spec', metavar='SPEC.yaml', help='the sweep (config/dataset_example.yaml)')
+    ds.add_argument('--out', required=True, metavar='DIR',
+                    help='directory of the data set; a rerun into it does the missing runs')
+    where = ds.add_mutually_exclusive_group()
+    where.add_argument('--workers', type=int, default=None, metavar='N',
+                       help='worker processes of a local dask cluster (default: one per '
+                            'core); 0 runs the runs one after the other in this process')
+    where.add_argument('--scheduler', metavar='tcp://HOST:PORT',
+                       help='a running dask scheduler; DIR must be the same path on its '
+                            'workers')
+    ds.add_argument('--dry-run', action='store_true',
+                    help='check the spec and list its runs; write nothing')
+    ds.add_argument('--quiet', action='store_true', help='no progress bar, no news')
+    ds.set_defaults(func=_cmd_dataset)
+
+
+def _cmd_dataset(args: argparse.Namespace) -> int:
+    for var in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS'):
+        os.environ.setdefault(var, '1')        # before numpy loads, as the nodes do
+    try:
+        from .dataset.spec import load_spec
+        from .dataset.sweep import run_sweep
+    except ImportError as exc:
+        print(f'gear-vib dataset: {exc}; install the dataset extra: pip install '
+              "'gear_vib_sim[dataset]' (scripts/setup does)", file=sys.stderr)
+        return 1
+    spec = load_spec(args.spec)
+    if args.dry_run:
+        for run in spec.runs:
+            varied = {k: v for k, v in run.values.items()
+                      if any(v != r.values[k] for r in spec.runs)}
+            print(run.name, json.dumps({**varied, **run.labels}))
+        print(f'{len(spec.runs)} runs, formats {", ".join(spec.formats)}', file=sys.stderr)
+        return 0
+    log = (lambda line: None) if args.quiet else None
+    try:
+        result = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler,
+                           progress=not args.quiet, log=log)
+    except KeyboardInterrupt:
+        print('\ngear-vib dataset: interrupted; the same command again does the runs not '
+              'yet complete', file=sys.stderr)
+        return 130
+    if not args.quiet:
+        print(f'gear-vib dataset: wrote {result.manifest}: {result.runs} runs, {result.ran} '
+              f'run now, {result.resumed} complete before, {result.failed} failed',
+              file=sys.stderr)
+    return 1 if result.failed else 0
 
 
 # -- ROS nodes --------------------------------------------------------------------------
@@ -358,6 +447,63 @@ def _cmd_params(args: argparse.Namespace) -> int:
     return 0
 
 
+# -- record / play (ROS 2 bags on a live graph) -----------------------------------------
+def _cmd_bag(module: str) -> Command:
+    def run(args: argparse.Namespace) -> int:
+        import importlib
+        try:
+            mod = importlib.import_module(f'gear_vib_sim.apps.{module}')
+        except ImportError as exc:
+            print(f'gear-vib: the ROS 2 client library or rosbags is missing ({exc}); '
+                  "install the ros and data extras: pip install 'gear_vib_sim[ros,data]' "
+                  '(scripts/setup does)', file=sys.stderr)
+            return 1
+        return mod.run(args)
+    return run
+
+
+def _add_bag_commands(sub: Any) -> None:
+    rec = sub.add_parser('record', help='record live topics into a ROS 2 bag (MCAP), as '
+                                        'ros2 bag record does (needs the [ros] extra)')
+    rec.add_argument('--out', required=True, metavar='DIR', help='new bag directory')
+    rec.add_argument('--namespace', default='', metavar='NS',
+                     help='namespace that relative topic names are resolved in')
+    rec.add_argument('--topics', default='', metavar='A,B,...',
+                     help='topics to record (default: vibration,fault_state,/diagnostics,'
+                          'alarm)')
+    rec.add_argument('--duration', type=float, default=None, metavar='S',
+                     help='stop S seconds after the first message (default: at Ctrl-C)')
+    rec.add_argument('--quiet', action='store_true')
+    rec.add_argument('--ros-args', dest='ros_args', nargs=argparse.REMAINDER, default=[],
+                     type=str, help='arguments for ROS, e.g. --ros-args -p use_sim_time:=true')
+    rec.set_defaults(func=_cmd_bag('record'))
+
+    pl = sub.add_parser('play', help='publish a ROS 2 bag at its recorded rate, as ros2 bag '
+                                     'play does (needs the [ros] extra)')
+    pl.add_argument('bag', metavar='BAG', help='bag directory (with metadata.yaml)')
+    pl.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1)')
+    pl.add_argument('--clock', type=float, nargs='?', const=40.0, default=None,
+                    metavar='HZ', help='publish /clock at HZ (default 40) with the bag time')
+    pl.add_argument('--topics', default='', metavar='A,B,...',
+                    help='play only these topics (default: all)')
+    pl.add_argument('--start-offset', type=float, default=0.0, metavar='S',
+                    help="start S seconds after the bag's first message")
+    pl.add_argument('--delay', type=float, default=0.0, metavar='S',
+                    help='wait S seconds before the first message (subscribers discover '
+                         'the publishers meanwhile)')
+    pl.add_argument('--loop', action='store_true', help='play again from the start')
+    pl.add_argument('--quiet', action='store_true')
+    pl.add_argument('--ros-args', dest='ros_args', nargs=argparse.REMAINDER, default=[],
+                    type=str)
+    pl.set_defaults(func=_cmd_bag('play'))
+
+    ri = sub.add_parser('bag-reindex', help='make a bag cut off by a crash complete again '
+                                            '(its whole MCAP chunks, metadata.yaml)')
+    ri.add_argument('bag', metavar='DIR')
+    ri.add_argument('--quiet', action='store_true')
+    ri.set_defaults(func=_cmd_bag('bag_reindex'))
+
+
 # -- entry point ------------------------------------------------------------------------
 
 
@@ -373,6 +519,13 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument('--json', action='store_true', help='print one JSON object')
     st.add_argument('--table3', action='store_true',
                     help="compare with the paper's Table 3 (FEM, paper, ours)")
+    st.add_argument('--fem', action='store_true',
+                    help='check against a 2-D finite-element model of the gear bodies '
+                         "(needs the 'fem' extra; docs/fem.md)")
+    st.add_argument('--fem-plane', choices=('strain', 'stress'), default='strain',
+                    help='plane strain (default) or plane stress for --fem')
+    st.add_argument('--fem-plot', metavar='PNG', help='draw the FE mesh and pair curves '
+                                                      '(docs/fem.png; needs plot and fem)')
     st.add_argument('--points-per-mesh', type=int, default=64, metavar='N',
                     help='angular resolution of the mesh curve (default 64)')
     st.set_defaults(func=_cmd_stiffness)
@@ -398,8 +551,16 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument('--t0-ns', type=int, default=0, metavar='NS',
                     help='ROS time of the first sample in ns (default 0)')
     sm.add_argument('--compress', action='store_true', help='.npz: np.savez_compressed')
+    sm.add_argument('--monitor', action='store_true',
+                    help="bags also hold the monitor's /diagnostics, alarm and indicators "
+                         'topics, computed from the same samples')
+    sm.add_argument('--monitor-params', action='append', default=[], metavar='F',
+                    help="the monitor's parameter YAML (config/monitor.yaml); implies "
+                         '--monitor')
     sm.add_argument('--quiet', action='store_true')
     sm.set_defaults(func=_cmd_simulate)
+
+    _add_dataset_command(sub)
 
     ic = sub.add_parser('indicators', help='RMS, kurtosis, sidebands, ... of a recording')
     ic.add_argument('file', metavar='FILE.npz')
@@ -460,6 +621,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the model's parameters (default), or every parameter a node "
                          'declares')
     pa.set_defaults(func=_cmd_params)
+    _add_bag_commands(sub)
     return parser
 
 
