@@ -177,7 +177,8 @@ def round_trip(tmp_path_factory):
         wait_for(probe, lambda: any(a.level == DiagnosticStatus.ERROR for a in live_alarms),
                  60, 'an ERROR from the live monitor')
         probe.spin_for(2.0)                       # a few frames more
-        sim.stop()
+        _, _, sim_err = sim.stop()
+        published = int(sim_err.split('timing: ')[1].split(' messages')[0])
         # the live monitor done with every message: its count stays put for 1.5 s
         wait_for(probe, lambda: settled(diag, 3), 60, "the live monitor's last messages")
         probe.spin_for(0.5)                       # and the recorder has that status
@@ -186,11 +187,16 @@ def round_trip(tmp_path_factory):
         monitor.stop()
         live, live_conns = read_bag(live_bag)
 
-        # the live monitor's first message: it used the last M the recorder has
+        # the live monitor's first message: it used the last M of the N the simulator
+        # published; found by its first sample (the recorder may miss the stream's head,
+        # before it subscribed, and, on a loaded machine, the tail the simulator published
+        # as it stopped)
         used = int(last_input(live)['messages received'])
         vib = live[f'{NS}/vibration']
-        k = len(vib) - used
-        assert k > 0, (len(vib), used)
+        firsts = [Stamp.parse(m.layout.dim[0].label).first_index for _, m in vib]
+        spm = firsts[1] - firsts[0]
+        k = firsts.index((published - used) * spm)
+        assert k > 0, (len(vib), used, published)
         bag_start = min(msgs[0][0] for msgs in live.values())    # --start-offset's origin
         offset_s = ((vib[k - 1][0] + vib[k][0]) // 2 - bag_start) * 1e-9
 
