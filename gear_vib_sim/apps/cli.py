@@ -29,6 +29,7 @@ Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.ph
     gear-vib simulator [--ros-args ...]
     gear-vib monitor [--ros-args ...]
     gear-vib demo [--duration S] [--real-time-factor R]
+    gear-vib fleet FLEET.yaml [--watch] [--processes K] [--aggregator-config]
 """
 from __future__ import annotations
 
@@ -470,6 +471,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] in NODE_COMMANDS:  # everything after it belongs to ROS
         return _cmd_node(NODE_COMMANDS[argv[0]])(argparse.Namespace(ros_args=argv[1:]))
+    if argv and argv[0] == 'fleet':        # its own options (gear_vib_sim.apps.fleet)
+        from .fleet import main as fleet_main
+        return fleet_main(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -89,8 +89,19 @@ HELD_WARNING_S = 2.0              # reliable: warn when messages wait this long 
 class SimulatorNode(Node):
     """Publishes simulated vibration paced to the wall clock (see module docstring)."""
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, build_workers: Any = None, driven: bool = False,
+                 **kwargs: Any) -> None:
+        """
+        Declare the parameters, build the model and start publishing.
+
+        ``kwargs`` go to rclpy's Node (``namespace``, ``parameter_overrides``, ...).  A
+        process that runs several nodes (:mod:`.fleet`) passes one ``build_workers`` to
+        all of them (an object with ``submit`` and ``shutdown``, as a ProcessPoolExecutor,
+        that it shuts down itself) and, with ``driven``, calls :meth:`publish_due` and
+        :meth:`produce` itself instead of the node's own timer and producer thread.
+        """
         super().__init__('simulator', **kwargs)
+        self._shared_workers = build_workers
         self._ready = False
         model = declare_specs(self, SPECS.values())
         run = declare_specs(self, SIMULATOR_SPECS.values())
@@ -152,22 +163,55 @@ class SimulatorNode(Node):
         self.add_pre_set_parameters_callback(coerce_types(ALL_SPECS))
         self.add_on_set_parameters_callback(self._on_set)
         self.add_post_set_parameters_callback(self._post_set)
-        self._timer = self.create_timer(self._tick_period(), self._tick)
+        self._timer = self.create_timer(self._tick_period(), self._tick,
+                                        autostart=not driven)
         self._fault_timer = self.create_timer(run['fault_state_period_s'],
                                               self._publish_fault_state)
         self._ready = True
         # the clock starts now, not when the model build began: no burst of late messages
         self._pacer = Pacer(self._sim.sample_rate, run['real_time_factor'], time.monotonic())
         self._publish_fault_state()
-        self._produce()
+        if not driven:
+            self._produce()
         self._stop = threading.Event()
         self._producer = threading.Thread(target=self._produce_loop, name='produce',
                                           daemon=True)
-        self._producer.start()
+        if not driven:
+            self._producer.start()
         self.get_logger().info(
             f'publishing {len(self._channels) + len(ALWAYS)} channels at '
             f'{self._sim.sample_rate:g} Hz, {self._samples_per_message()} samples per message '
             f'on {self._pub.topic_name}')
+
+    def start_clock(self) -> None:
+        """
+        Start the stream now (when driven: its owner's loop starts).
+
+        Sample 0 is stamped now and due now, as a node's own start does at the end of
+        its construction; a driven node computes nothing before.
+        """
+        self._t0_ns = self.get_clock().now().nanoseconds
+        with self._lock:
+            self._pacer = Pacer(self._sim.sample_rate, self._values['real_time_factor'],
+                                time.monotonic())
+        self._publish_fault_state()
+
+    def publish_due(self) -> None:
+        """Publish the computed messages that are due (the owner's call when driven)."""
+        self._tick()
+
+    def next_due(self) -> float | None:
+        """Return when the next computed message falls due (``time.monotonic()``), or None."""
+        try:
+            n_end = self._ready_q[0][0]
+        except IndexError:
+            return None
+        with self._lock:
+            return self._pacer.due_at(n_end)
+
+    def produce(self) -> bool:
+        """Compute the messages due soon (the owner's call when driven; see _produce)."""
+        return self._produce()
 
     # -- timing -------------------------------------------------------------------------
     def _stamp(self, first_index: int) -> layout.Stamp:
@@ -385,6 +429,8 @@ class SimulatorNode(Node):
         Spawned (no fork of a process with DDS threads); it ignores SIGINT and dies with
         this process.
         """
+        if self._shared_workers is not None:
+            return self._shared_workers   # it replaces a worker that died itself
         workers = ProcessPoolExecutor(max_workers=1,
                                       mp_context=multiprocessing.get_context('spawn'),
                                       initializer=_worker_init, initargs=(os.getpid(),))
@@ -545,7 +591,8 @@ class SimulatorNode(Node):
         _exit_within(SHUTDOWN_LIMIT_S)
         if hasattr(self, '_stop'):
             self._stop.set()
-            self._producer.join(timeout=5.0)
+            if self._producer.is_alive():
+                self._producer.join(timeout=5.0)
         if self.lateness.count:
             self.get_logger().info(self.timing_summary())
         self._pool.shutdown(wait=False, cancel_futures=True)

@@ -1,0 +1,296 @@
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+A packed fleet process: the simulators and monitors of several gearboxes in one process.
+
+    python -m gear_vib_sim.ros.fleet FLEET.yaml --part 0/2     # process 0 of 2
+    gear-vib fleet FLEET.yaml                                  # starts every part
+
+Each gearbox of the share (:func:`gear_vib_sim.ros.fleet_config.part_of`) gets the same
+two nodes as ``gear-vib simulator`` and ``gear-vib monitor`` started in its namespace
+(:class:`.SimulatorNode`, :class:`.MonitorNode`): the same topics, parameters,
+services and ``/diagnostics``.  What is shared in the process:
+
+* one rclpy context (one DDS participant) and one executor for every node, served every
+  ``SERVE_PERIOD_S`` (timers, parameter services), as a single monitor is;
+* one loop thread that publishes every simulator's due messages (each simulator's own
+  timer is off) and takes each monitor's queued input when that monitor's next update is
+  due (:func:`.monitor_node.spin_batched`'s rule, per monitor);
+* one producer thread that computes every simulator's messages ahead (each simulator's
+  own producer thread is off);
+* one build worker process for every simulator's model changes (:class:`SharedWorker`),
+  not one per node.
+
+The streams of the process start together (sample 0 of each is due at the same instant),
+so one wake-up publishes a message of every simulator.  SIGINT or SIGTERM stop every node
+of the process; the build worker dies with it.
+"""
+from __future__ import annotations
+
+import argparse
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+import multiprocessing
+import os
+import signal
+import sys
+import threading
+import time
+from typing import Any, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+
+from .fleet_config import FleetError, Gearbox, load_fleet, parse_part
+from .monitor_node import (ARRIVAL_SLACK_S, MonitorNode, serve, SERVE_PERIOD_S,
+                           WAKE_PERIOD_S)
+from .node_main import _interrupt
+from .process import keep_freed_memory, pin_blas_threads
+from .simulator_node import _worker_init, _worker_ready, SimulatorNode
+from ..physics.params import ParameterError
+from ..signal_processing.realtime import arrival_delay_s
+
+__all__ = ['SharedWorker', 'FleetProcess', 'main', 'parameters_of']
+
+MIN_TICK_S = 0.002        # shortest fallback period of the loop (no message computed yet)
+MIN_SLEEP_S = 0.0005      # the loop sleeps at least this long between two passes
+
+
+class SharedWorker:
+    """
+    One build worker process for every simulator of a process.
+
+    Has what a :class:`.SimulatorNode` uses of its ProcessPoolExecutor: ``submit`` (a
+    worker that died is replaced by a new one at the next submit) and ``shutdown``, which
+    does nothing: the nodes share the worker, :meth:`close` ends it.  Spawned (no fork of
+    a process with DDS threads), background priority, dies with this process.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._pool = self._start()
+
+    @staticmethod
+    def _start() -> ProcessPoolExecutor:
+        pool = ProcessPoolExecutor(max_workers=1,
+                                   mp_context=multiprocessing.get_context('spawn'),
+                                   initializer=_worker_init, initargs=(os.getpid(),))
+        pool.submit(_worker_ready)
+        return pool
+
+    def submit(self, fn, *args):
+        """Submit ``fn(*args)`` to the worker (a new one if it died); return the Future."""
+        with self._lock:
+            try:
+                return self._pool.submit(fn, *args)
+            except BrokenProcessPool:
+                old, self._pool = self._pool, self._start()
+                old.shutdown(wait=False, cancel_futures=True)
+                return self._pool.submit(fn, *args)
+
+    def shutdown(self, wait: bool = True, cancel_futures: bool = False) -> None:
+        """Do nothing: a node's shutdown leaves the shared worker to the others."""
+
+    def pids(self) -> list[int]:
+        """Return the pids of the worker processes."""
+        return [p.pid for p in getattr(self._pool, '_processes', {}).values()]
+
+    def close(self) -> None:
+        """End the worker: SIGTERM, then SIGKILL after 1 s (no build outlives the process)."""
+        procs = list(getattr(self._pool, '_processes', {}).values())
+        for proc in procs:
+            proc.terminate()
+        for proc in procs:
+            proc.join(timeout=1.0)
+            if proc.is_alive():
+                proc.kill()
+                proc.join(timeout=1.0)
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+def parameters_of(values: dict[str, Any]) -> list[Parameter]:
+    """Return rclpy Parameters (start-up overrides) of checked ``{name: value}``."""
+    return [Parameter(name, value=value) for name, value in values.items()]
+
+
+class FleetProcess:
+    """The nodes of several gearboxes in one process (see the module docstring)."""
+
+    def __init__(self) -> None:
+        self.workers = SharedWorker()
+        self.simulators: list[SimulatorNode] = []
+        self.monitors: list[MonitorNode] = []
+        self.executor = SingleThreadedExecutor()
+        self._stop = threading.Event()
+        self._producer: threading.Thread | None = None
+
+    def add(self, gearboxes: Sequence[Gearbox]) -> None:
+        """Create the two nodes of each gearbox (the simulator builds its model now)."""
+        for gb in gearboxes:
+            try:
+                sim = SimulatorNode(build_workers=self.workers, driven=True,
+                                    namespace=gb.namespace, use_global_arguments=False,
+                                    parameter_overrides=parameters_of(gb.simulator))
+                self.simulators.append(sim)
+                mon = MonitorNode(namespace=gb.namespace, use_global_arguments=False,
+                                  parameter_overrides=parameters_of(gb.monitor))
+                self.monitors.append(mon)
+            except ParameterError as err:
+                raise FleetError(gb.name, err.name, err.reason) from None
+            self.executor.add_node(sim)
+            self.executor.add_node(mon)
+
+    # -- threads --------------------------------------------------------------------------
+    def _tick_s(self) -> float:
+        return max(min(s._tick_period() for s in self.simulators), MIN_TICK_S)
+
+    def _produce_loop(self) -> None:
+        behind = False
+        while not self._stop.wait(0.0 if behind else
+                                  min(s._produce_period() for s in self.simulators)):
+            behind = False
+            for sim in self.simulators:
+                try:
+                    behind = sim.produce() or behind
+                except Exception as err:  # noqa: BLE001 - keep the other streams going
+                    sim.get_logger().error(f'producing samples failed: {err!r}')
+
+    def _monitor_delay(self, mon: MonitorNode) -> float:
+        """Return the seconds until ``mon``'s next update is due (spin_batched's rule)."""
+        ahead = mon.monitor.engine.stream_time_to_update()
+        delay = None if ahead is None else arrival_delay_s(
+            ahead, mon.message_period_s(), mon.input_age_s(), ARRIVAL_SLACK_S)
+        if delay is None or delay > 2.0 * WAKE_PERIOD_S:
+            delay = WAKE_PERIOD_S
+        return delay
+
+    def spin(self) -> None:
+        """Start every stream now and run until the context shuts down."""
+        for sim in self.simulators:
+            sim.start_clock()
+        for sim in self.simulators:
+            sim.produce()
+        self._producer = threading.Thread(target=self._produce_loop, name='produce',
+                                          daemon=True)
+        self._producer.start()
+        tick_s = self._tick_s()
+        now = time.monotonic()
+        next_serve = now
+        wake = [now] * len(self.monitors)
+        context = self.executor.context
+        while context.ok():
+            now = time.monotonic()
+            if now >= next_serve:
+                serve(self.executor, most=8 * len(self.monitors) + 64)
+                next_serve = max(next_serve + SERVE_PERIOD_S, now)
+            due = self._publish_due(now, tick_s)
+            for i, mon in enumerate(self.monitors):
+                if wake[i] <= now:
+                    mon.drain()
+                    now = time.monotonic()
+                    wake[i] = now + self._monitor_delay(mon)
+                    if due <= now:        # a monitor's update delays no message long
+                        due = self._publish_due(now, tick_s)
+            until = min(due, min(wake, default=due), next_serve)
+            time.sleep(max(until - time.monotonic(), MIN_SLEEP_S))
+
+    def _publish_due(self, now: float, tick_s: float) -> float:
+        """Publish every simulator's due messages; return when the next one falls due."""
+        nxt = now + tick_s
+        for sim in self.simulators:
+            due = sim.next_due()
+            if due is not None and due <= now:
+                sim.publish_due()
+                due = sim.next_due()
+            if due is not None:
+                nxt = min(nxt, due)
+        return nxt
+
+    def destroy(self) -> None:
+        """Stop the producer, destroy every node, end the build worker."""
+        self._stop.set()
+        if self._producer is not None:
+            self._producer.join(timeout=2.0)
+        for sim in self.simulators:
+            sim._stopping = True
+        for node in [*self.monitors, *self.simulators]:
+            try:
+                node.destroy_node()
+            except Exception as err:  # noqa: BLE001 - destroy the others all the same
+                print(f'fleet: destroying {node.get_fully_qualified_name()}: {err!r}',
+                      file=sys.stderr)
+        self.workers.close()
+
+
+def run(gearboxes: Sequence[Gearbox], args: list[str] | None = None) -> int:
+    """Run ``gearboxes`` in this process until SIGINT/SIGTERM; return the exit code."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {s: signal.signal(s, _interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
+    fleet = None
+    code = 0
+    try:
+        fleet = FleetProcess()
+        fleet.add(gearboxes)
+        fleet.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ParameterError as err:
+        print(f'fleet: invalid parameter: {err}', file=sys.stderr)
+        code = 2
+    finally:
+        for s in previous:
+            signal.signal(s, signal.SIG_IGN)
+        try:
+            if fleet is not None:
+                fleet.destroy()
+        finally:
+            rclpy.try_shutdown()
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+    return code
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: ``python -m gear_vib_sim.ros.fleet FLEET.yaml [--part I/K]``."""
+    parser = argparse.ArgumentParser(prog='gear_vib_sim.ros.fleet',
+                                     description='Run a share of a fleet in this process.')
+    parser.add_argument('fleet', metavar='FLEET.yaml')
+    parser.add_argument('--part', default='0/1', metavar='I/K',
+                        help='run gearboxes I, I+K, I+2K, ... (default 0/1: all)')
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args = []
+    if '--ros-args' in argv:
+        at = argv.index('--ros-args')
+        argv, ros_args = argv[:at], argv[at:]
+    args = parser.parse_args(argv)
+    try:
+        index, count = parse_part(args.part)
+        fleet = load_fleet(args.fleet, buildable=False)
+    except (OSError, ValueError) as exc:
+        print(f'fleet: {exc}', file=sys.stderr)
+        return 2
+    share = fleet.part(index, count)
+    if not share:
+        print(f'fleet: part {index}/{count} has no gearbox', file=sys.stderr)
+        return 0
+    pin_blas_threads()
+    keep_freed_memory()
+    return run(share, ['fleet', *ros_args])
+
+
+if __name__ == '__main__':
+    sys.exit(main())
