@@ -227,3 +227,54 @@ def test_gear_vib_fleet_refuses_a_bad_file_at_once_and_starts_nothing(tmp_path):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and 'gearbox gearbox_4: crack_length_m:' in lines[0], proc.stderr
     assert 'processes' not in proc.stdout and time.monotonic() - start < 30
+
+
+# -- the launch file (launch is not on PyPI: run against stand-ins that record) -----------
+class Recorded:
+    """Stands in for a launch class: keeps its arguments."""
+
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
+
+
+class Configuration(Recorded):
+    """Stands in for LaunchConfiguration: perform() reads the context's values."""
+
+    def perform(self, context):
+        return context[self.args[0]]
+
+
+def test_the_launch_file_starts_the_processes_gear_vib_fleet_starts(monkeypatch):
+    import types
+    launch_file = ROOT / 'launch' / 'fleet.launch.py'
+    mods = {name: types.ModuleType(name) for name in (
+        'launch', 'launch.actions', 'launch.substitutions', 'launch_ros',
+        'launch_ros.substitutions')}
+    for mod, names in {'launch': ['LaunchDescription'],
+                       'launch.actions': ['DeclareLaunchArgument', 'ExecuteProcess',
+                                          'OpaqueFunction'],
+                       'launch.substitutions': ['PathJoinSubstitution'],
+                       'launch_ros.substitutions': ['FindPackageShare']}.items():
+        for n in names:
+            setattr(mods[mod], n, type(n, (Recorded,), {}))
+    mods['launch.substitutions'].LaunchConfiguration = Configuration
+    for name, mod in mods.items():
+        monkeypatch.setitem(sys.modules, name, mod)
+    scope = {'__name__': 'launch_file'}
+    exec(compile(launch_file.read_text(), str(launch_file), 'exec'), scope)  # noqa: S102
+    ld = scope['generate_launch_description']()
+    actions = ld.args[0]
+    declared = {a.args[0]: a.kwargs['default_value'] for a in actions
+                if type(a).__name__ == 'DeclareLaunchArgument'}
+    assert declared['fleet'].args[0][1:] == ['config', 'fleet_example.yaml']
+    opaque = [a for a in actions if type(a).__name__ == 'OpaqueFunction']
+    fn = opaque[0].kwargs['function']
+    import os
+    for processes, k in (('0', min(os.cpu_count(), 5)), ('3', 3), ('9', 5)):
+        procs = fn({'fleet': str(EXAMPLE), 'processes': processes})
+        cmds = [p.kwargs['cmd'] for p in procs]
+        assert cmds == [[sys.executable, '-m', 'gear_vib_sim.ros.fleet', str(EXAMPLE),
+                         '--part', f'{i}/{k}'] for i in range(k)], processes
+    bad = ROOT / 'launch' / 'no_such_fleet.yaml'
+    with pytest.raises(OSError):
+        fn({'fleet': str(bad), 'processes': '0'})
