@@ -150,8 +150,8 @@ def test_each_monitor_alarms_on_its_own_gearbox_only(fleet):
         2000, 2000, 1500]
     for n in NAMESPACES:
         assert probe.spin_until(lambda n=n: len(watch.vib[n]) >= 3, 10), n
-        assert block_of(watch.vib[n][-1]).labels == ('time_s', 'pinion_angle_rad',
-                                                    'pinion_y_accel_mps2')
+        labels = block_of(watch.vib[n][-1]).labels
+        assert labels == ('time_s', 'pinion_angle_rad', 'pinion_y_accel_mps2')
 
 
 def test_the_nodes_services_and_workers_are_those_of_single_nodes(fleet):
@@ -224,6 +224,3 @@ def _cmdline(pid: int) -> str:
         return Path(f'/proc/{pid}/cmdline').read_bytes().replace(b'\0', b' ').decode()
     except OSError:
         return ''
-
-
-
