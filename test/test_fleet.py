@@ -74,7 +74,7 @@ class Fleet:
         self.log_dir = log_dir
         self.proc = subprocess.Popen(
             [sys.executable, '-m', 'gear_vib_sim.apps.cli', 'fleet', str(path),
-             '--log-dir', str(log_dir)], stdout=self.out, stderr=subprocess.STDOUT,
+             '--log-dir', str(log_dir), '--watch', '--interval', '1'], stdout=self.out, stderr=subprocess.STDOUT,
             env=node_env(), cwd=ROOT)
 
     def text(self) -> str:
@@ -148,6 +148,19 @@ def test_each_monitor_alarms_on_its_own_gearbox_only(fleet):
         0.0, 0.012, 0.02]
     assert [round(state[n]['pinion_speed_rpm']) for n in ('healthy', 'part', 'through')] == [
         2000, 2000, 1500]
+    # --watch: one row per gearbox with its crack and its level
+    def rows():
+        last = {}
+        for line in f.text().splitlines():
+            words = line.split()
+            if words and words[0] in NAMESPACES:
+                last[words[0]] = words
+        return last
+    assert probe.spin_until(lambda: len(rows()) == 3 and rows()['part'][-2:] == [
+        'ERROR', '(fm4)'], 15), f.text()[-3000:]
+    table = rows()
+    assert [table[n][1] for n in ('healthy', 'part', 'through')] == ['0.00', '12.00', '20.00']
+    assert table['healthy'][-1] == 'OK' and table['through'][-2:] == ['ERROR', '(fm4)']
     for n in NAMESPACES:
         assert probe.spin_until(lambda n=n: len(watch.vib[n]) >= 3, 10), n
         labels = block_of(watch.vib[n][-1]).labels
