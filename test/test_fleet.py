@@ -74,8 +74,8 @@ class Fleet:
         self.log_dir = log_dir
         self.proc = subprocess.Popen(
             [sys.executable, '-m', 'gear_vib_sim.apps.cli', 'fleet', str(path),
-             '--log-dir', str(log_dir), '--watch', '--interval', '1'], stdout=self.out, stderr=subprocess.STDOUT,
-            env=node_env(), cwd=ROOT)
+             '--log-dir', str(log_dir), '--watch', '--interval', '1'],
+            stdout=self.out, stderr=subprocess.STDOUT, env=node_env(), cwd=ROOT)
 
     def text(self) -> str:
         self.out.flush()
@@ -148,6 +148,7 @@ def test_each_monitor_alarms_on_its_own_gearbox_only(fleet):
         0.0, 0.012, 0.02]
     assert [round(state[n]['pinion_speed_rpm']) for n in ('healthy', 'part', 'through')] == [
         2000, 2000, 1500]
+
     # --watch: one row per gearbox with its crack and its level
     def rows():
         last = {}
