@@ -131,32 +131,42 @@ class FleetProcess:
     """The nodes of several gearboxes in one process (see the module docstring)."""
 
     def __init__(self) -> None:
-        self.workers = SharedWorker()
+        self.workers: SharedWorker | None = None     # started with the first simulator
         self.simulators: list[SimulatorNode] = []
         self.monitors: list[MonitorNode] = []
         self.executor = SingleThreadedExecutor()
         self._stop = threading.Event()
         self._producer: threading.Thread | None = None
 
-    def add(self, gearboxes: Sequence[Gearbox]) -> None:
-        """Create the two nodes of each gearbox (the simulator builds its model now)."""
+    def add(self, gearboxes: Sequence[Gearbox], nodes: str = 'both') -> None:
+        """
+        Create the nodes of each gearbox (a simulator builds its model now).
+
+        ``nodes``: ``both``, or only the ``simulators`` or the ``monitors`` (the other
+        half runs elsewhere, on another host).
+        """
         for gb in gearboxes:
             try:
-                sim = SimulatorNode(build_workers=self.workers, driven=True,
-                                    namespace=gb.namespace, use_global_arguments=False,
-                                    parameter_overrides=parameters_of(gb.simulator))
-                self.simulators.append(sim)
-                mon = MonitorNode(namespace=gb.namespace, use_global_arguments=False,
-                                  parameter_overrides=parameters_of(gb.monitor))
-                self.monitors.append(mon)
+                if nodes in ('both', 'simulators'):
+                    if self.workers is None:
+                        self.workers = SharedWorker()
+                    sim = SimulatorNode(build_workers=self.workers, driven=True,
+                                        namespace=gb.namespace, use_global_arguments=False,
+                                        parameter_overrides=parameters_of(gb.simulator))
+                    self.simulators.append(sim)
+                    self.executor.add_node(sim)
+                if nodes in ('both', 'monitors'):
+                    mon = MonitorNode(namespace=gb.namespace, use_global_arguments=False,
+                                      parameter_overrides=parameters_of(gb.monitor))
+                    self.monitors.append(mon)
+                    self.executor.add_node(mon)
             except ParameterError as err:
                 raise FleetError(gb.name, err.name, err.reason) from None
-            self.executor.add_node(sim)
-            self.executor.add_node(mon)
 
     # -- threads --------------------------------------------------------------------------
     def _tick_s(self) -> float:
-        return max(min(s._tick_period() for s in self.simulators), MIN_TICK_S)
+        return max(min((s._tick_period() for s in self.simulators), default=WAKE_PERIOD_S),
+                   MIN_TICK_S)
 
     def _produce_loop(self) -> None:
         behind = False
@@ -184,9 +194,10 @@ class FleetProcess:
             sim.start_clock()
         for sim in self.simulators:
             sim.produce()
-        self._producer = threading.Thread(target=self._produce_loop, name='produce',
-                                          daemon=True)
-        self._producer.start()
+        if self.simulators:
+            self._producer = threading.Thread(target=self._produce_loop, name='produce',
+                                              daemon=True)
+            self._producer.start()
         tick_s = self._tick_s()
         now = time.monotonic()
         next_serve = now
@@ -233,10 +244,12 @@ class FleetProcess:
             except Exception as err:  # noqa: BLE001 - destroy the others all the same
                 print(f'fleet: destroying {node.get_fully_qualified_name()}: {err!r}',
                       file=sys.stderr)
-        self.workers.close()
+        if self.workers is not None:
+            self.workers.close()
 
 
-def run(gearboxes: Sequence[Gearbox], args: list[str] | None = None) -> int:
+def run(gearboxes: Sequence[Gearbox], args: list[str] | None = None,
+        nodes: str = 'both') -> int:
     """Run ``gearboxes`` in this process until SIGINT/SIGTERM; return the exit code."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     previous = {s: signal.signal(s, _interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -244,7 +257,7 @@ def run(gearboxes: Sequence[Gearbox], args: list[str] | None = None) -> int:
     code = 0
     try:
         fleet = FleetProcess()
-        fleet.add(gearboxes)
+        fleet.add(gearboxes, nodes)
         fleet.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -271,6 +284,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('fleet', metavar='FLEET.yaml')
     parser.add_argument('--part', default='0/1', metavar='I/K',
                         help='run gearboxes I, I+K, I+2K, ... (default 0/1: all)')
+    parser.add_argument('--nodes', choices=('both', 'simulators', 'monitors'),
+                        default='both', help='run both nodes of each gearbox (default), or '
+                                             'only one kind (the other runs on another host)')
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = []
     if '--ros-args' in argv:
@@ -289,7 +305,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     pin_blas_threads()
     keep_freed_memory()
-    return run(share, ['fleet', *ros_args])
+    return run(share, ['fleet', *ros_args], args.nodes)
 
 
 if __name__ == '__main__':
