@@ -38,7 +38,7 @@ For each run:
    the window) with the messages they received against those the wall time gives;
 3. **memory**: resident memory of every process of the run at the end, per gearbox;
 4. **alarm latency**: a crack (q0 = 1.5 mm, 12 mm long) is set on ``--cracked`` gearboxes
-   through their simulators' set_parameters; the latency runs from the stamp of the first
+   through their simulators' set_parameters_atomically (one build); the latency runs from the stamp of the first
    cracked sample (the ``time_s`` of the simulator's ``fault_state`` that announces it) to
    the receipt of the monitor's FM4 alarm (FM4 with absolute limits, no hold time).  Limit
    as the monitor bench's: one window (10 revolutions at 2000 rpm) plus one message;
@@ -75,7 +75,7 @@ for _var in ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS'):
 # E402: these imports need the sys.path entry and the environment set above.
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
-from rcl_interfaces.srv import SetParameters  # noqa: E402
+from rcl_interfaces.srv import SetParametersAtomically  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
@@ -262,16 +262,17 @@ def spin_until(executor, cond, timeout_s: float) -> bool:
 
 
 def set_crack(node, executor, namespace: str) -> bool:
-    client = node.create_client(SetParameters, f'{namespace}/simulator/set_parameters')
+    client = node.create_client(SetParametersAtomically,
+                                f'{namespace}/simulator/set_parameters_atomically')
     try:
         if not client.wait_for_service(timeout_sec=10.0):
             return False
-        req = SetParameters.Request()
+        req = SetParametersAtomically.Request()
         req.parameters = [Parameter(name=k, value=ParameterValue(
             type=ParameterType.PARAMETER_DOUBLE, double_value=v)) for k, v in CRACK.items()]
         future = client.call_async(req)
         spin_until(executor, future.done, 10.0)
-        return future.done() and all(r.successful for r in future.result().results)
+        return future.done() and future.result().result.successful
     finally:
         node.destroy_client(client)
 

@@ -232,20 +232,29 @@ class FleetProcess:
         return nxt
 
     def destroy(self) -> None:
-        """Stop the producer, destroy every node, end the build worker."""
+        """
+        Stop the producer and the build worker, then destroy every node.
+
+        The worker goes first: a build in progress is of no use any more, and each
+        simulator's shutdown ends its process 1.5 s after it began (its safety net), so
+        the nodes' part must be short.
+        """
+        start = time.monotonic()
         self._stop.set()
         if self._producer is not None:
             self._producer.join(timeout=2.0)
         for sim in self.simulators:
             sim._stopping = True
+        if self.workers is not None:
+            self.workers.close()
         for node in [*self.monitors, *self.simulators]:
             try:
                 node.destroy_node()
             except Exception as err:  # noqa: BLE001 - destroy the others all the same
                 print(f'fleet: destroying {node.get_fully_qualified_name()}: {err!r}',
                       file=sys.stderr)
-        if self.workers is not None:
-            self.workers.close()
+        print(f'fleet: {len(self.simulators)} simulators and {len(self.monitors)} monitors '
+              f'stopped in {time.monotonic() - start:.2f} s', file=sys.stderr, flush=True)
 
 
 def run(gearboxes: Sequence[Gearbox], args: list[str] | None = None,
