@@ -39,9 +39,10 @@ For each run:
 3. **memory**: resident memory of every process of the run at the end, per gearbox;
 4. **alarm latency**: a crack (q0 = 1.5 mm, 12 mm long) is set on ``--cracked`` gearboxes
    through their simulators' set_parameters_atomically (one build); the latency runs
-   from the stamp of the first cracked sample (the ``time_s`` of the simulator's ``fault_state`` that announces it) to
-   the receipt of the monitor's FM4 alarm (FM4 with absolute limits, no hold time).  Limit
-   as the monitor bench's: one window (10 revolutions at 2000 rpm) plus one message;
+   from the stamp of the first cracked sample (the ``time_s`` of the simulator's
+   ``fault_state`` that announces it) to the receipt of the monitor's FM4 alarm (FM4 with
+   absolute limits, no hold time).  Limit as the monitor bench's: one window (10
+   revolutions at 2000 rpm) plus one message;
 5. **lateness**: each simulator's own record, logged when it stops (``timing: ...``):
    median of the medians, largest 99th percentile and maximum, messages later than one
    period;
