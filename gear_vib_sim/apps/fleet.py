@@ -18,6 +18,7 @@
     gear-vib fleet config/fleet_example.yaml                  # runs until Ctrl-C
     gear-vib fleet config/fleet_example.yaml --watch          # with a live table
     gear-vib fleet config/fleet_example.yaml --aggregator-config > fleet_aggregator.yaml
+    gear-vib fleet FLEET.yaml --nodes simulators    # on one host; --nodes monitors on another
 
 Checks the fleet description (:mod:`gear_vib_sim.ros.fleet_config`; a bad entry: exit
 code 2 and one line naming the gearbox and the parameter, nothing started), then starts
@@ -166,6 +167,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--processes', type=int, default=0, metavar='K',
                    help="packed processes (default: the file's 'processes', else one per "
                         'core)')
+    p.add_argument('--nodes', choices=('both', 'simulators', 'monitors'), default='both',
+                   help='run both nodes of each gearbox (default), or only the simulators '
+                        'or only the monitors (the other half runs on another host)')
     p.add_argument('--watch', action='store_true', help='print one row per gearbox every '
                                                         '--interval seconds')
     p.add_argument('--interval', type=float, default=2.0, metavar='S',
@@ -223,6 +227,8 @@ def _run(fleet: Any, args: argparse.Namespace) -> int:
     try:
         for i in range(k):
             argv = [sys.executable, '-m', 'gear_vib_sim.ros.fleet', path, '--part', f'{i}/{k}']
+            if args.nodes != 'both':
+                argv += ['--nodes', args.nodes]
             children.append(Child(f'fleet_{i}', argv, log_dir, env))
         print(f'gear-vib fleet: {len(fleet.gearboxes)} gearboxes in {k} processes (pids '
               f'{", ".join(str(c.pid) for c in children)}); logs in {log_dir}; Ctrl-C stops',
