@@ -137,6 +137,8 @@ class FleetProcess:
         self.executor = SingleThreadedExecutor()
         self._stop = threading.Event()
         self._producer: threading.Thread | None = None
+        self.wakeups = 0                 # passes of the loop
+        self._spin_start: float | None = None
 
     def add(self, gearboxes: Sequence[Gearbox], nodes: str = 'both') -> None:
         """
@@ -203,7 +205,9 @@ class FleetProcess:
         next_serve = now
         wake = [now] * len(self.monitors)
         context = self.executor.context
+        self._spin_start = now
         while context.ok():
+            self.wakeups += 1
             now = time.monotonic()
             if now >= next_serve:
                 serve(self.executor, most=8 * len(self.monitors) + 64)
@@ -221,15 +225,15 @@ class FleetProcess:
 
     def _publish_due(self, now: float, tick_s: float) -> float:
         """Publish every simulator's due messages; return when the next one falls due."""
-        nxt = now + tick_s
+        nxt = None
         for sim in self.simulators:
             due = sim.next_due()
             if due is not None and due <= now:
                 sim.publish_due()
                 due = sim.next_due()
-            if due is not None:
-                nxt = min(nxt, due)
-        return nxt
+            if due is not None and (nxt is None or due < nxt):
+                nxt = due
+        return now + tick_s if nxt is None else nxt     # nothing computed yet: look again
 
     def destroy(self) -> None:
         """
@@ -253,8 +257,11 @@ class FleetProcess:
             except Exception as err:  # noqa: BLE001 - destroy the others all the same
                 print(f'fleet: destroying {node.get_fully_qualified_name()}: {err!r}',
                       file=sys.stderr)
+        ran = start - self._spin_start if self._spin_start is not None else 0.0
+        rate = f'; {self.wakeups / ran:.0f} wake-ups a second' if ran > 0 else ''
         print(f'fleet: {len(self.simulators)} simulators and {len(self.monitors)} monitors '
-              f'stopped in {time.monotonic() - start:.2f} s', file=sys.stderr, flush=True)
+              f'stopped in {time.monotonic() - start:.2f} s{rate}', file=sys.stderr,
+              flush=True)
 
 
 def run(gearboxes: Sequence[Gearbox], args: list[str] | None = None,
