@@ -49,8 +49,8 @@ For each run:
 6. **stop**: SIGINT to every process; the time until all ended.
 
 Real time holds for a run when no sample is lost, the monitors received at least 98 % of
-the messages the wall time gives (their counters are read from statuses up to a second
-old: a sanity check that no stream slowed down), and every alarm came within its limit.  The last
+the messages the wall time between two of their statuses gives (no stream slowed down),
+and every alarm came within its limit.  The last
 lines give the largest N that held for each way.
 """
 from __future__ import annotations
@@ -225,6 +225,7 @@ class Listener:
     def __init__(self, node, namespaces: list[str]):
         self.node = node
         self.input: dict[str, dict[str, str]] = {}
+        self.input_at: dict[str, float] = {}
         self.alarm_at: dict[str, float] = {}
         self.crack_at: dict[str, float] = {}
         prefixes = {f'{ns}/monitor: input': ns for ns in namespaces}
@@ -234,6 +235,7 @@ class Listener:
                 ns = prefixes.get(st.name)
                 if ns is not None:
                     self.input[ns] = {kv.key: kv.value for kv in st.values}
+                    self.input_at[ns] = time.monotonic()
         node.create_subscription(DiagnosticArray, '/diagnostics', diag, RELIABLE)
         for ns in namespaces:
             def alarm(m: DiagnosticStatus, ns=ns) -> None:
@@ -248,6 +250,9 @@ class Listener:
                 if row.get('crack_length_m', 0.0) > 0 and ns not in self.crack_at:
                     self.crack_at[ns] = row['time_s']
             node.create_subscription(Float64MultiArray, f'{ns}/fault_state', fault, LATCHED)
+
+    def times(self) -> dict[str, float]:
+        return dict(self.input_at)
 
     def counter(self, key: str) -> dict[str, int]:
         return {ns: int(kv.get(key, '0')) for ns, kv in self.input.items()
@@ -279,7 +284,7 @@ def set_crack(node, executor, namespace: str) -> bool:
         node.destroy_client(client)
 
 
-def trial(mode: str, n: int, args, log_root: Path) -> dict:
+def trial(mode: str, n: int, args, log_root: Path, processes: int = 0) -> dict:
     from gear_vib_sim.ros.fleet_config import parse_fleet
     log_dir = Path(tempfile.mkdtemp(prefix=f'{mode}_{n}_', dir=log_root))
     data = fleet_description(n)
@@ -291,10 +296,10 @@ def trial(mode: str, n: int, args, log_root: Path) -> dict:
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     listen = Listener(node, namespaces)
-    processes = args.processes or os.cpu_count() or 1
+    processes = min(processes or os.cpu_count() or 1, n)
     t0 = time.monotonic()
-    run = Run(mode, fleet_file, fleet, min(processes, n), log_dir)
-    out: dict = {'mode': mode, 'n': n}
+    run = Run(mode, fleet_file, fleet, processes, log_dir)
+    out: dict = {'mode': mode if mode == 'separate' else f'packed/{processes}', 'n': n}
     try:
         up = spin_until(executor, lambda: len(listen.counter('messages received')) == n
                         and min(listen.counter('messages received').values()) > 0
@@ -306,6 +311,7 @@ def trial(mode: str, n: int, args, log_root: Path) -> dict:
         spin_until(executor, lambda: False, args.warm_up)
         lost0 = listen.counter('lost samples (total)')
         recv0 = listen.counter('messages received')
+        at0 = listen.times()
         cpu0, _, _ = run.usage()
         w0 = time.monotonic()
         spin_until(executor, lambda: not run.alive(), args.seconds)
@@ -315,11 +321,14 @@ def trial(mode: str, n: int, args, log_root: Path) -> dict:
         w1 = time.monotonic() - 1.2
         lost1 = listen.counter('lost samples (total)')
         recv1 = listen.counter('messages received')
+        at1 = listen.times()
         wall = w1 - w0
         out.update(cpu_cores=(cpu1 - cpu0) / wall, rss_mb=rss / 1e6, processes=nproc,
                    lost=sum(lost1.get(k, 0) - lost0.get(k, 0) for k in lost1),
                    received=sum(recv1.get(k, 0) - recv0.get(k, 0) for k in recv1),
-                   expected=n * (wall + 1.2) / PERIOD_S)
+                   # each monitor's count between two of its statuses, against the
+                   # messages 50 a second give between their receipts
+                   expected=sum(at1[k] - at0[k] for k in recv1 if k in at0) / PERIOD_S)
         cracked = namespaces[::max(1, n // args.cracked)][:args.cracked]
         sent = [ns for ns in cracked if set_crack(node, executor, ns)]
         spin_until(executor, lambda: all(ns in listen.alarm_at for ns in sent), 20.0)
@@ -378,8 +387,9 @@ def main() -> int:
                     help='measured seconds per run (default 300)')
     ap.add_argument('--warm-up', type=float, default=8.0,
                     help='seconds between start-up and the measurement (default 8)')
-    ap.add_argument('--processes', type=int, default=0,
-                    help='packed processes (default one per core)')
+    ap.add_argument('--processes', default='0', metavar='K,K,...',
+                    help='packed processes, one packed run per value (default 0: one per '
+                         'core)')
     ap.add_argument('--cracked', type=int, default=4,
                     help='gearboxes cracked for the latency (default 4)')
     ap.add_argument('--startup-timeout', type=float, default=180.0)
@@ -392,25 +402,29 @@ def main() -> int:
           f'{os.environ["ROS_DOMAIN_ID"]}, {os.cpu_count()} cores, logs in {log_root}',
           flush=True)
     results = []
+    ks = [int(v) for v in args.processes.split(',') if v]
     for n in sorted(set(packed) | set(separate)):
-        for mode in ('packed', 'separate'):
-            if n in (packed if mode == 'packed' else separate):
-                r = trial(mode, n, args, log_root)
+        if n in packed:
+            for k in ks:
+                r = trial('packed', n, args, log_root, k)
                 report(r)
                 results.append(r)
+        if n in separate:
+            r = trial('separate', n, args, log_root)
+            report(r)
+            results.append(r)
     rclpy.shutdown()
-    for mode in ('packed', 'separate'):
+    for mode in sorted({r['mode'] for r in results}):
         held = [r['n'] for r in results if r['mode'] == mode and holds(r)]
-        if any(r['mode'] == mode for r in results):
-            print(f'largest N in real time, {mode}: {max(held) if held else "none"}')
-    both = {}
+        print(f'largest N in real time, {mode}: {max(held) if held else "none"}')
+    both: dict = {}
     for r in results:
         if not r.get('failed'):
             both.setdefault(r['n'], {})[r['mode']] = r['cpu_cores'] / r['n']
     for n, d in sorted(both.items()):
-        if len(d) == 2:
-            print(f'N={n}: CPU per gearbox packed / separate = '
-                  f'{d["packed"] / d["separate"]:.2f}')
+        for mode, cpu in sorted(d.items()):
+            if mode != 'separate' and 'separate' in d:
+                print(f'N={n}: CPU per gearbox {mode} / separate = {cpu / d["separate"]:.2f}')
     return 0
 
 
