@@ -231,6 +231,8 @@ class FleetProcess:
             if due is not None and due <= now:
                 sim.publish_due()
                 due = sim.next_due()
+                if due is not None and due <= now:   # held back for a reliable reader
+                    due = now + tick_s
             if due is not None and (nxt is None or due < nxt):
                 nxt = due
         return now + tick_s if nxt is None else nxt     # nothing computed yet: look again
