@@ -30,8 +30,11 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from gear_vib_sim.physics.params import ALL_SPECS
 from gear_vib_sim.signal_processing.fault_state import FAULT_STATE_FIELDS
+from gear_vib_sim.signal_processing.monitor_config import MONITOR_PARAMS
 import pytest
+from rcl_interfaces.srv import ListParameters
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosutil import (alive, block_of, descendants, LATCHED, node_env, Probe,
                      ROOT)
@@ -174,6 +177,17 @@ def test_the_nodes_services_and_workers_are_those_of_single_nodes(fleet):
              for n, ns in probe.node.get_node_names_and_namespaces()}
     for ns in NAMESPACES.values():
         assert {f'{ns}/simulator', f'{ns}/monitor'} <= names, names
+    # the parameters a single node declares, with the fleet file's values
+    for node, names in (('simulator', ALL_SPECS), ('monitor', MONITOR_PARAMS)):
+        req = ListParameters.Request()
+        listed = probe.call(ListParameters, f'/line_b/through/{node}/list_parameters',
+                            req).result.names
+        assert set(names) <= set(listed), set(names) - set(listed)
+    got = probe.get_parameters('/line_b/through/simulator', 'noise_accel_mps2',
+                               'pinion_speed_rpm', 'noise_seed', 'channels')
+    assert got == [20.0, 1500.0, 3, ['pinion_y_accel']]
+    got = probe.get_parameters('/line_b/through/monitor', 'alarms.fm4.mode', 'channel')
+    assert got == ['absolute', 'pinion_y_accel']
     res = probe.call(Trigger, '/line_b/through/monitor/reset_baseline', Trigger.Request())
     assert res.success and 'baselines again' in res.message
     # two packed processes, one build worker each (not one per simulator)
