@@ -23,7 +23,9 @@ the other (``--nodes monitors``), with DDS discovery as a user configures it:
 * ``multicast``: ROS 2's default discovery and transports, nothing configured but
   ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET`` (the default; the test suite sets LOCALHOST);
 * ``initial_peers``: the profile shipped in ``config/fastdds_fleet_peers.xml``
-  (``FASTRTPS_DEFAULT_PROFILES_FILE``): UDPv4 only, discovery sent to the listed peers.
+  (``FASTRTPS_DEFAULT_PROFILES_FILE``): UDPv4 only, discovery sent to the listed peers;
+  the namespaces' multicast route is removed for it, so the peers are the only way (with
+  other addresses in the profile the test fails).
 
 Each monitor must hear its own simulator across the veth (FM4 alarm on the cracked
 gearbox only), and the veth's counters must show that the samples crossed it (the
@@ -91,7 +93,7 @@ def namespaces():
             _ip('-n', ns, 'addr', 'add', f'{addr}/24', 'dev', dev)
             _ip('-n', ns, 'link', 'set', dev, 'up')
             _ip('-n', ns, 'route', 'add', '224.0.0.0/4', 'dev', dev)   # DDS multicast
-        yield sim_ns, sim_if, mon_ns
+        yield sim_ns, sim_if, mon_ns, mon_if
     finally:
         for ns in (sim_ns, mon_ns):     # the veth pair goes with its namespaces
             subprocess.run(['ip', 'netns', 'del', ns], capture_output=True)
@@ -145,7 +147,7 @@ def _wait(cond, timeout: float) -> bool:
 @pytest.mark.parametrize('discovery', ['multicast', 'initial_peers'])
 def test_monitors_in_one_namespace_watch_simulators_in_another(namespaces, discovery,
                                                                tmp_path):
-    sim_ns, sim_if, mon_ns = namespaces
+    sim_ns, sim_if, mon_ns, mon_if = namespaces
     fleet = tmp_path / 'fleet.yaml'
     fleet.write_text(yaml.safe_dump(FLEET))
     env = node_env({'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'})
@@ -154,6 +156,10 @@ def test_monitors_in_one_namespace_watch_simulators_in_another(namespaces, disco
     else:
         env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(PROFILE)
         assert SIM_ADDR in PROFILE.read_text() and MON_ADDR in PROFILE.read_text()
+        # no multicast at all between the namespaces: the listed peers are the only way
+        for ns, dev in ((sim_ns, sim_if), (mon_ns, mon_if)):
+            subprocess.run(['ip', '-n', ns, 'route', 'del', '224.0.0.0/4', 'dev', dev],
+                           capture_output=True)
     tx0 = _tx_bytes(sim_ns, sim_if)
     sims = Part(sim_ns, 'simulators', fleet, env, tmp_path / 'simulators.log')
     mons = Part(mon_ns, 'monitors', fleet, env, tmp_path / 'monitors.log')
@@ -178,6 +184,9 @@ def test_monitors_in_one_namespace_watch_simulators_in_another(namespaces, disco
               f'({MESSAGE_BYTES} bytes of samples per message)')
     finally:
         results = [p.stop() for p in (sims, mons)]
+        for ns, dev in ((sim_ns, sim_if), (mon_ns, mon_if)):
+            subprocess.run(['ip', '-n', ns, 'route', 'replace', '224.0.0.0/4', 'dev', dev],
+                           capture_output=True)
     for code, took in results:
         assert code == 0 and took < 5.0, (results, sims.text()[-2000:], mons.text()[-2000:])
     assert 'Traceback' not in sims.text() + mons.text()
