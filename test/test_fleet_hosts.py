@@ -34,6 +34,7 @@ namespaces share a machine: a shared-memory short cut would not be a network).  
 """
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 import re
@@ -135,6 +136,36 @@ class Part:
         return code, time.monotonic() - start
 
 
+# run inside the monitors' namespace: the statuses on /diagnostics for a few seconds, as
+# JSON {status name: [level, {key: value}]} (the last of each)
+PROBE = """
+import json, sys, time
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+rclpy.init()
+node = rclpy.create_node('hosts_probe')
+last = {}
+def cb(m):
+    for st in m.status:
+        last[st.name] = [st.level[0], {kv.key: kv.value for kv in st.values}]
+node.create_subscription(DiagnosticArray, '/diagnostics', cb,
+                         QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+end = time.monotonic() + float(sys.argv[1])
+while time.monotonic() < end:
+    rclpy.spin_once(node, timeout_sec=0.1)
+print(json.dumps(last))
+"""
+
+
+def _statuses(ns: str, env: dict, seconds: float = 3.0) -> dict:
+    out = subprocess.run(['ip', 'netns', 'exec', ns, sys.executable, '-c', PROBE,
+                          str(seconds)], capture_output=True, text=True, env=env,
+                         timeout=60, cwd=ROOT)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 def _wait(cond, timeout: float) -> bool:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
@@ -164,17 +195,18 @@ def test_monitors_in_one_namespace_watch_simulators_in_another(namespaces, disco
     sims = Part(sim_ns, 'simulators', fleet, env, tmp_path / 'simulators.log')
     mons = Part(mon_ns, 'monitors', fleet, env, tmp_path / 'monitors.log')
     try:
-        def heard():
-            text = mons.text()
-            return ('[cracked.monitor]: fm4: OK -> ERROR' in text
-                    and re.search(r'\[healthy\.monitor\]: fm4: \w+ -> OK', text))
-        ok = _wait(heard, 90)
+        ok = _wait(lambda: '[cracked.monitor]: fm4: OK -> ERROR' in mons.text(), 90)
         t_heard = time.monotonic()
         assert ok, (sims.text()[-2000:], mons.text()[-3000:])
         tx_heard = _tx_bytes(sim_ns, sim_if)
-        time.sleep(4.0)
+        # both monitors hear their own stream, and only the cracked one alarms
+        st = _statuses(mon_ns, env)
         tx_end = _tx_bytes(sim_ns, sim_if)
         rate = (tx_end - tx_heard) / (time.monotonic() - t_heard)
+        for name in ('healthy', 'cracked'):
+            level, kv = st[f'/{name}/monitor: input']
+            assert level == 0 and int(kv['messages received']) > 100, (name, kv)
+        assert st['/healthy/monitor: fm4'][0] == 0 and st['/cracked/monitor: fm4'][0] == 2
         text = mons.text()
         assert not re.search(r'\[healthy\.monitor\]: fm4: \w+ -> (WARN|ERROR)', text), text
         # the streams crossed the veth: 2 gearboxes x 50 messages a second, at least
