@@ -212,9 +212,13 @@ def round_trip(tmp_path_factory):
         wait_for(probe, lambda: subscribed(probe, f'{NS}/indicators/all', 'gear_vib_record')
                  and subscribed(probe, '/clock', 'monitor'), 60,
                  'the replay monitor and its recorder up')
+        # the wall clock well past the recording, so that a diagnostics stamp taken from
+        # it instead of /clock cannot fall inside the bag's span
+        probe.spin_for(max(0.0, (vib[-1][0] + 6e9 - time.time_ns()) * 1e-9))
         wall_before_play_ns = time.time_ns()
         play = gear_vib('play', str(live_bag), '--clock', '--topics', f'{NS}/vibration',
-                        '--start-offset', repr(offset_s), '--delay', '2')
+                        '--start-offset', repr(offset_s), '--wait-for-subscribers',
+                        '--delay', '1')
         procs.append(play)
         out, play_err = play.communicate(timeout=120)
         assert play.returncode == 0, play_err[-2000:]

@@ -34,7 +34,8 @@ Subcommands share the parameter contract of the ROS nodes (:mod:`gear_vib_sim.ph
     gear-vib monitor [--ros-args ...]
     gear-vib demo [--duration S] [--real-time-factor R]
     gear-vib record --out DIR [--namespace NS] [--topics A,B] [--duration S]
-    gear-vib play BAG [--rate R] [--clock [HZ]] [--topics A,B] [--start-offset S] [--loop]
+    gear-vib play BAG [--rate R] [--clock [HZ]] [--topics A,B] [--start-offset S]
+                      [--wait-for-subscribers] [--loop]
     gear-vib bag-reindex DIR
     gear-vib fleet FLEET.yaml [--watch] [--processes K] [--aggregator-config]
 """
@@ -492,6 +493,9 @@ def _add_bag_commands(sub: Any) -> None:
     pl.add_argument('--delay', type=float, default=0.0, metavar='S',
                     help='wait S seconds before the first message (subscribers discover '
                          'the publishers meanwhile)')
+    pl.add_argument('--wait-for-subscribers', action='store_true',
+                    help='publish nothing before every topic (and /clock) has a matched '
+                         'subscriber')
     pl.add_argument('--loop', action='store_true', help='play again from the start')
     pl.add_argument('--quiet', action='store_true')
     pl.add_argument('--ros-args', dest='ros_args', nargs=argparse.REMAINDER, default=[],

@@ -56,9 +56,14 @@ def _clock_msg(t_ns: int):
 
 def play(executor: Any, node: Any, reader: Any, connections: list, *, rate: float = 1.0,
          clock_hz: float | None = None, start_offset_s: float = 0.0, delay_s: float = 0.0,
-         loop: bool = False, counts: dict[str, int] | None = None) -> dict[str, int]:
+         loop: bool = False, counts: dict[str, int] | None = None,
+         wait_for_subscribers: bool = False) -> dict[str, int]:
     """
     Publish ``connections`` of an open rosbags ``Reader`` on ``node``.
+
+    With ``wait_for_subscribers`` nothing is published (not /clock either) before every
+    topic's publisher has matched a subscription (a reliable, volatile reader matched
+    late misses what went before), then ``delay_s`` more.
 
     Returns ``counts`` (a new dict if None), the messages published per topic, kept up
     to date while it plays.
@@ -78,6 +83,10 @@ def play(executor: Any, node: Any, reader: Any, connections: list, *, rate: floa
     counts = {} if counts is None else counts
     counts.update(dict.fromkeys(pubs, 0))
     start_ns = reader.start_time + int(round(start_offset_s * 1e9))
+    waited = [*pubs.values(), *([clock_pub] if clock_pub is not None else [])]
+    while wait_for_subscribers and node.context.ok() and not all(
+            p.get_subscription_count() > 0 for p in waited):
+        executor.spin_once(timeout_sec=0.05)
     deadline = time.monotonic() + delay_s
     while time.monotonic() < deadline and node.context.ok():
         executor.spin_once(timeout_sec=min(0.05, max(deadline - time.monotonic(), 0.0)))
@@ -158,7 +167,7 @@ def run(args: Any) -> int:
         def spin(executor, node) -> None:
             play(executor, node, reader, conns, rate=args.rate, clock_hz=args.clock,
                  start_offset_s=args.start_offset, delay_s=args.delay, loop=args.loop,
-                 counts=counts)
+                 counts=counts, wait_for_subscribers=args.wait_for_subscribers)
 
         code = run_node('gear-vib play', lambda: rclpy.create_node('gear_vib_play'),
                         ['gear-vib', *args.ros_args], spin)
