@@ -228,10 +228,12 @@ def test_fuzzed_parameter_updates_never_break_the_node():
     # a change found unbuildable by the build itself (no stable steady state) is set back
     failed = [line for line in err.splitlines() if 'could not build' in line]
     assert all(line.endswith('set back to the values in use') for line in failed), failed
-    named = ' '.join(failed).replace('__channels__', 'channels')
+    # a stepped motion that diverged is restarted and its change set back, named
+    diverged = [line for line in err.splitlines() if 'stepped motion diverges' in line]
+    named = ' '.join(failed + diverged).replace('__channels__', 'channels')
     # the node sets the speed itself where a profile ends
     assert all(name in named for name in set_back - {'pinion_speed_rpm', 'speed_profile'}), \
-        (set_back, failed)
+        (set_back, failed, diverged)
     assert counts['accepted'] > 0.3 * UPDATES and counts['rejected'] > 0.2 * UPDATES, counts
     assert peak_rss < RSS_LIMIT, peak_rss
     # not a sample lost or repeated (reliable on both sides)
