@@ -36,7 +36,7 @@ import numpy as np
 from ..signal_processing import stream as layout
 from ..signal_processing.alarms import Level, Transition
 from ..signal_processing.monitor import Frame, Monitor
-from ..signal_processing.monitor_config import indicator_unit, MonitorConfig
+from ..signal_processing.monitor_config import indicator_unit, MonitorConfig, transition_text
 
 __all__ = ['BagMonitor', 'monitor_config']
 
@@ -153,13 +153,7 @@ class BagMonitor:
             return False
         unit = self._monitor.channel_unit
         for tr in transitions:
-            u = '' if tr.name == Monitor.INPUT else indicator_unit(tr.name, unit)
-            u = '' if u == '1' else u
-            text = f'{tr.name}: {tr.from_level.name} -> {tr.to_level.name} ({tr.reason})'
-            if math.isfinite(tr.value):
-                text += f', value {tr.value:.6g}{" " + u if u else ""}'
-            if math.isfinite(tr.limit):
-                text += f', limit {tr.limit:.6g}{" " + u if u else ""}'
+            text, u = transition_text(tr, unit)
             label = f' ({u})' if u else ''
             kv = [('check', tr.name), ('from', tr.from_level.name),
                   ('to', tr.to_level.name), ('reason', tr.reason),

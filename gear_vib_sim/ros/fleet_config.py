@@ -49,7 +49,7 @@ from typing import Any, Iterable, Mapping
 import yaml
 
 from ..physics.equations import CHANNELS
-from ..physics.params import ALL_SPECS, check_value, ParameterError
+from ..physics.params import _flatten, ALL_SPECS, check_value, ParameterError
 from ..physics.validation import check_buildable, check_channels, check_consistency
 from ..signal_processing.monitor_config import (check_param, MONITOR_PARAMS, MONITOR_TABLE,
                                                 MonitorConfig)
@@ -140,14 +140,6 @@ def parse_part(text: str) -> tuple[int, int]:
     except ValueError:
         raise ValueError(f'--part must be I/K with 0 <= I < K, got {text!r}') from None
     return index, count
-
-
-def _flatten(params: Mapping[str, Any], prefix: str = '') -> Iterable[tuple[str, Any]]:
-    for name, value in params.items():
-        if isinstance(value, dict):
-            yield from _flatten(value, f'{prefix}{name}.')
-        else:
-            yield f'{prefix}{name}', value
 
 
 def _section(gearbox: str, body: Any, what: str) -> dict[str, Any]:

@@ -50,7 +50,6 @@ here: :mod:`gear_vib_sim.signal_processing.monitor` does it all.
 """
 from __future__ import annotations
 
-import math
 import sys
 import time
 from typing import Any
@@ -73,7 +72,8 @@ from ..signal_processing import stream as layout
 from ..signal_processing.alarms import Level, Transition
 from ..signal_processing.monitor import Frame, Monitor
 from ..signal_processing.monitor_config import (check_param, indicator_unit, MONITOR_PARAMS,
-                                                MONITOR_TABLE, MonitorConfig)
+                                                MONITOR_TABLE, MonitorConfig,
+                                                transition_text)
 from ..signal_processing.realtime import arrival_delay_s
 
 __all__ = ['MonitorNode', 'main', 'serve', 'spin_batched']
@@ -275,13 +275,7 @@ class MonitorNode(Node):
         unit = self._monitor.channel_unit
         log = self.get_logger()
         for tr in transitions:
-            u = '' if tr.name == Monitor.INPUT else indicator_unit(tr.name, unit)
-            u = '' if u == '1' else u
-            text = f'{tr.name}: {tr.from_level.name} -> {tr.to_level.name} ({tr.reason})'
-            if math.isfinite(tr.value):
-                text += f', value {tr.value:.6g}{" " + u if u else ""}'
-            if math.isfinite(tr.limit):
-                text += f', limit {tr.limit:.6g}{" " + u if u else ""}'
+            text, u = transition_text(tr, unit)
             st = DiagnosticStatus(level=_LEVEL_BYTES[tr.to_level],
                                   name=f'{self._prefix}: {tr.name}', message=text,
                                   hardware_id=self.hardware_id)

@@ -383,3 +383,21 @@ class MonitorConfig:
             deadband=float(a['deadband_fraction']), deadband_mode='fraction',
             hold_s=float(a['hold_s']), stale_after_s=float(self.stale_after_s),
             baseline_windows=self.baseline_windows)
+
+
+def transition_text(tr: Any, channel_unit: str) -> tuple[str, str]:
+    """
+    Return (message, unit) of an alarm transition, as the monitor publishes it.
+
+    ``'<check>: <from> -> <to> (<reason>), value V U, limit L U'`` (value and limit only
+    when finite); the unit is the indicator's ('' for the input check and for ratios).
+    """
+    from .monitor import Monitor
+    u = '' if tr.name == Monitor.INPUT else indicator_unit(tr.name, channel_unit)
+    u = '' if u == '1' else u
+    text = f'{tr.name}: {tr.from_level.name} -> {tr.to_level.name} ({tr.reason})'
+    if math.isfinite(tr.value):
+        text += f', value {tr.value:.6g}{" " + u if u else ""}'
+    if math.isfinite(tr.limit):
+        text += f', limit {tr.limit:.6g}{" " + u if u else ""}'
+    return text, u
