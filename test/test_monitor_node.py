@@ -34,6 +34,7 @@ from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import DescribeParameters, SetParameters
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from rosutil import block_of, LATCHED, NodeProcess, Probe
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from std_srvs.srv import Trigger
@@ -118,7 +119,7 @@ class Publisher:
 
     def send(self, *msgs) -> None:
         for m in msgs:
-            self.pub.publish(m if isinstance(m, Float64MultiArray) else to_msg(m))
+            self.pub.publish(m if isinstance(m, (Float64MultiArray, bytes)) else to_msg(m))
             self.probe.spin_for(self.period)
 
     def send_until(self, make, cond, timeout: float, what: str) -> None:
@@ -358,6 +359,8 @@ def test_every_kind_of_bad_input_is_counted_and_survived(syn, probe):
     cases = [   # kind, times counted, messages (a dropped block of the stream leaves a gap)
         ('wrong layout', 2, lambda: [(['samples'], [3072], [3072], 0, junk),
                                      (['samples', LABELS], [1024, 4], [4096, 4], 0, junk)]),
+        # bytes that are no Float64MultiArray at all (a raw publisher can send anything)
+        ('wrong layout', 2, lambda: [b'\xff' * 40, serialize_message(to_msg(s.next()))[:-5]]),
         ('missing channel', 1, lambda: [(['samples', 'time_s,pinion_angle_rad,gear_x_disp_m'],
                                          *s.next()[1:])]),
         ('NaN or Inf samples', 2, lambda: [nan_block(math.nan), nan_block(math.inf)]),

@@ -34,12 +34,12 @@ at the end (see docs/recording.md for what a reader gets after a crash).
 from __future__ import annotations
 
 from pathlib import Path
-import struct
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from .streaming import RecordingWriter, RunInfo
+from ..ros.cdr import float64_multiarray_cdr
 from ..signal_processing.fault_state import FAULT_STATE_FIELDS
 
 __all__ = ['BagWriter', 'VIBRATION_TOPIC', 'FAULT_STATE_TOPIC', 'MSGTYPE',
@@ -62,47 +62,6 @@ def _qos(reliable: bool, transient_local: bool, depth: int):
                            else QosDurability.VOLATILE),
                deadline=never, lifespan=never, liveliness=QosLiveliness.AUTOMATIC,
                liveliness_lease_duration=never, avoid_ros_namespace_conventions=False)
-
-
-_CDR_LE = b'\x00\x01\x00\x00'      # encapsulation header: plain CDR, little endian
-
-
-def _cdr_string(text: str, pos: int) -> tuple[bytes, int]:
-    """Return a CDR string at body offset ``pos`` (uint32 length with NUL, bytes, NUL)."""
-    raw = text.encode()
-    out = struct.pack('<I', len(raw) + 1) + raw + b'\x00'
-    return out, pos + len(out)
-
-
-def float64_multiarray_cdr(dims: Sequence[tuple[str, int, int]], data: np.ndarray,
-                           data_offset: int = 0) -> bytes:
-    """
-    Return a ``std_msgs/msg/Float64MultiArray`` serialised as ROS 2 CDR (little endian).
-
-    The bytes ``rosbags``' generic serialiser gives for the same message (tested), built
-    in one go: the encapsulation header, ``layout.dim`` as (label, size, stride) triples,
-    ``layout.data_offset``, then ``data`` (any shape, flattened in C order) as a sequence of
-    float64 whose elements start on an 8-byte boundary of the body (no padding when it is
-    empty).  ``data`` is copied once, into the result.
-
-    References
-    ----------
-    OMG, "Common Object Request Broker Architecture (CORBA) Specification, Version 3.3,
-    Part 2", section 9.3 (CDR: primitive alignment, strings, sequences).
-
-    """
-    parts, pos = [_CDR_LE, struct.pack('<I', len(dims))], 4
-    for label, size, stride in dims:
-        text, pos = _cdr_string(label, pos)
-        pad = -pos % 4
-        parts += [text, b'\x00' * pad, struct.pack('<II', size, stride)]
-        pos += pad + 8
-    values = np.ascontiguousarray(data, dtype='<f8')
-    parts.append(struct.pack('<II', data_offset, values.size))
-    pos += 8
-    if values.size:
-        parts += [b'\x00' * (-pos % 8), memoryview(values).cast('B')]
-    return b''.join(parts)
 
 
 class BagWriter(RecordingWriter):

@@ -25,11 +25,14 @@ services and ``/diagnostics``.  What is shared in the process:
 
 * one rclpy context (one DDS participant) and one executor for every node, served every
   ``SERVE_PERIOD_S`` (timers, parameter services), as a single monitor is;
-* one loop thread that publishes every simulator's due messages (each simulator's own
-  timer is off) and takes each monitor's queued input when that monitor's next update is
-  due (:func:`.monitor_node.spin_batched`'s rule, per monitor);
-* one producer thread that computes every simulator's messages ahead (each simulator's
-  own producer thread is off);
+* one thread that publishes every simulator's due messages (each simulator's own
+  timer is off), computes their messages ahead one message per simulator at a time
+  (each simulator's own producer thread is off), and takes each monitor's queued input
+  when that monitor's next update is due (:func:`.monitor_node.spin_batched`'s rule, per
+  monitor), publishing what falls due between two of these steps.  One thread, not a
+  producer thread beside it: two busy Python threads hand the GIL to each other at every
+  numpy call that releases it and wait up to the switch interval (5 ms) for it back, so
+  the streams went out late with a core idle (docs/fleet.md);
 * one build worker process for every simulator's model changes (:class:`SharedWorker`),
   not one per node.
 
@@ -136,7 +139,7 @@ class FleetProcess:
         self.monitors: list[MonitorNode] = []
         self.executor = SingleThreadedExecutor()
         self._stop = threading.Event()
-        self._producer: threading.Thread | None = None
+        self.spinning = False            # the loop of spin() runs (it checks the stop)
         self.wakeups = 0                 # passes of the loop
         self._spin_start: float | None = None
 
@@ -170,16 +173,27 @@ class FleetProcess:
         return max(min((s._tick_period() for s in self.simulators), default=WAKE_PERIOD_S),
                    MIN_TICK_S)
 
-    def _produce_loop(self) -> None:
-        behind = False
-        while not self._stop.wait(0.0 if behind else
-                                  min(s._produce_period() for s in self.simulators)):
-            behind = False
-            for sim in self.simulators:
-                try:
-                    behind = sim.produce() or behind
-                except Exception as err:  # noqa: BLE001 - keep the other streams going
-                    sim.get_logger().error(f'producing samples failed: {err!r}')
+    def _produce_round(self) -> bool:
+        """Compute one message of every simulator that wants one; True if any wants more."""
+        more = False
+        for sim in self.simulators:
+            try:
+                more = sim.produce(most=1) or more
+            except Exception as err:  # noqa: BLE001 - keep the other streams going
+                sim.get_logger().error(f'producing samples failed: {err!r}')
+        return more
+
+    def _produce(self, due: float, tick_s: float) -> float:
+        """
+        Compute what every simulator wants ahead, one round at a time.
+
+        Publishes what falls due between two rounds; returns when the next message is due.
+        """
+        while self._produce_round() and not self._stop.is_set():
+            now = time.monotonic()
+            if due <= now:
+                due = self._publish_due(now, tick_s)
+        return due
 
     def _monitor_delay(self, mon: MonitorNode) -> float:
         """Return the seconds until ``mon``'s next update is due (spin_batched's rule)."""
@@ -196,23 +210,26 @@ class FleetProcess:
             sim.start_clock()
         for sim in self.simulators:
             sim.produce()
-        if self.simulators:
-            self._producer = threading.Thread(target=self._produce_loop, name='produce',
-                                              daemon=True)
-            self._producer.start()
         tick_s = self._tick_s()
+        produce_s = min((s._produce_period() for s in self.simulators), default=WAKE_PERIOD_S)
         now = time.monotonic()
-        next_serve = now
+        next_serve = next_produce = now
         wake = [now] * len(self.monitors)
         context = self.executor.context
         self._spin_start = now
-        while context.ok():
+        self.spinning = True
+        while context.ok() and not self._stop.is_set():
             self.wakeups += 1
             now = time.monotonic()
             if now >= next_serve:
-                serve(self.executor, most=8 * len(self.monitors) + 64)
+                serve(self.executor, most=8 * len(self.monitors) + 64,
+                      between=lambda: self._publish_due(time.monotonic(), tick_s))
                 next_serve = max(next_serve + SERVE_PERIOD_S, now)
+                now = time.monotonic()
             due = self._publish_due(now, tick_s)
+            if now >= next_produce:
+                due = self._produce(due, tick_s)
+                next_produce = max(next_produce + produce_s, now)
             for i, mon in enumerate(self.monitors):
                 if wake[i] <= now:
                     mon.drain()
@@ -220,8 +237,12 @@ class FleetProcess:
                     wake[i] = now + self._monitor_delay(mon)
                     if due <= now:        # a monitor's update delays no message long
                         due = self._publish_due(now, tick_s)
-            until = min(due, min(wake, default=due), next_serve)
+            until = min(due, min(wake, default=due), next_serve, next_produce)
             time.sleep(max(until - time.monotonic(), MIN_SLEEP_S))
+
+    def stop(self) -> None:
+        """Make :meth:`spin` return at its loop's next pass (safe in a signal handler)."""
+        self._stop.set()
 
     def _publish_due(self, now: float, tick_s: float) -> float:
         """Publish every simulator's due messages; return when the next one falls due."""
@@ -247,8 +268,6 @@ class FleetProcess:
         """
         start = time.monotonic()
         self._stop.set()
-        if self._producer is not None:
-            self._producer.join(timeout=2.0)
         for sim in self.simulators:
             sim._stopping = True
         if self.workers is not None:
@@ -270,8 +289,19 @@ def run(gearboxes: Sequence[Gearbox], args: list[str] | None = None,
         nodes: str = 'both') -> int:
     """Run ``gearboxes`` in this process until SIGINT/SIGTERM; return the exit code."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    previous = {s: signal.signal(s, _interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
     fleet = None
+
+    def on_signal(signum: int, frame: object) -> None:
+        # while the loop runs, it ends at its next pass: an exception raised here could
+        # land inside a call into rclpy's C++ (pybind11 turns it into a RuntimeError)
+        if fleet is not None and fleet.spinning:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            fleet.stop()
+        else:
+            _interrupt(signum, frame)
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     code = 0
     try:
         fleet = FleetProcess()

@@ -52,7 +52,7 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import Any
+from typing import Any, Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
@@ -60,9 +60,11 @@ from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import ShutdownException, SingleThreadedExecutor, TimeoutException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64, Float64MultiArray
 from std_srvs.srv import Trigger
 
+from .cdr import CdrError, float64_multiarray_fields
 from .messages import array_message, fields
 from .node_main import run_node
 from .parameters import coerce_types, descriptor, plain, result, unknown_overrides, validated
@@ -70,7 +72,7 @@ from .process import keep_freed_memory, pin_blas_threads
 from ..physics.params import ALL_SPECS
 from ..signal_processing import stream as layout
 from ..signal_processing.alarms import Level, Transition
-from ..signal_processing.monitor import Frame, Monitor
+from ..signal_processing.monitor import Frame, Monitor, Update
 from ..signal_processing.monitor_config import (check_param, indicator_unit, MONITOR_PARAMS,
                                                 MONITOR_TABLE, MonitorConfig,
                                                 transition_text)
@@ -99,6 +101,25 @@ def _fmt(v: float) -> str:
     return f'{v:.6g}' if v is not None else 'off'
 
 
+def raw_fields(raw: bytes) -> tuple:
+    """
+    Return the fields of a serialised Float64MultiArray (``fields``' tuple).
+
+    Read in place (:func:`.cdr.float64_multiarray_fields`); an encapsulation other than
+    plain CDR goes through rclpy's deserialiser.  Raises ValueError for bytes that are
+    neither.
+    """
+    try:
+        return float64_multiarray_fields(raw)
+    except CdrError as err:
+        if str(err).startswith('not a plain CDR'):
+            try:
+                return fields(deserialize_message(raw, Float64MultiArray))
+            except Exception as again:  # noqa: BLE001 - whatever rclpy raises: bad bytes
+                raise ValueError(f'undecodable message: {again}') from None
+        raise
+
+
 class MonitorNode(Node):
     """Gear condition monitor (see the module docstring)."""
 
@@ -112,8 +133,9 @@ class MonitorNode(Node):
         config = MonitorConfig.from_params(self._values)
         self._monitor = Monitor(config, time.monotonic())
         self._prefix = self.get_fully_qualified_name() if config.use_fqn else self.get_name()
+        # raw: the samples are read in place from the serialised message (cdr)
         self._sub = self.create_subscription(Float64MultiArray, 'vibration',
-                                             self._on_vibration, INPUT_QOS)
+                                             self._on_vibration, INPUT_QOS, raw=True)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', RELIABLE)
         self._alarm_pub = self.create_publisher(DiagnosticStatus, 'alarm', ALARM_QOS)
         self._all_pub = self.create_publisher(Float64MultiArray, 'indicators/all', RELIABLE,
@@ -170,7 +192,7 @@ class MonitorNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     # -- input ----------------------------------------------------------------------------
-    def _on_vibration(self, msg: Float64MultiArray) -> None:
+    def _on_vibration(self, msg: bytes) -> None:
         """
         Process the message and whatever else is queued already.
 
@@ -179,28 +201,40 @@ class MonitorNode(Node):
         """
         self.drain(first=msg)
 
-    def drain(self, first: Float64MultiArray | None = None) -> None:
+    def drain(self, first: bytes | None = None) -> None:
         """
         Process the vibration messages already queued as one batch.
 
         Process the vibration messages already queued (from the callback, the timer
         and :func:`spin_batched`'s wake-ups without the executor) as one batch
         (:meth:`Monitor.on_messages`: the checks are done once for a clean batch); the
-        wall and ROS clocks are read once per batch.
+        wall and ROS clocks are read once per batch.  A message that is not a
+        Float64MultiArray's bytes is counted as bad input (``layout``) in its place.
         """
         sub = self._sub
-        batch = [] if first is None else [fields(first)]
+        batch: list[tuple] = []
         if first is not None:
             self._received_ns = None           # the executor does not tell when
+            self._take(first, batch)
         for _ in range(MAX_BATCH):
             with sub.handle:
                 taken = sub.handle.take_message(sub.msg_type, sub.raw)
             if taken is None:
                 break
-            batch.append(fields(taken[0]))
+            self._take(taken[0], batch)
             self._received_ns = taken[1].get('received_timestamp') or None
         if batch:
             self._process(batch, time.monotonic(), self._now())
+
+    def _take(self, raw: bytes, batch: list[tuple]) -> None:
+        """Append the fields of serialised message ``raw`` to ``batch`` (or count it bad)."""
+        try:
+            batch.append(raw_fields(raw))
+        except ValueError as err:
+            if batch:                       # the messages before it, in their order
+                self._process(batch, time.monotonic(), self._now())
+                batch.clear()
+            self._handle(self._monitor.on_undecodable(str(err), time.monotonic(), self._now()))
 
     def input_age_s(self) -> float:
         """
@@ -220,7 +254,9 @@ class MonitorNode(Node):
         return n / fs if n and fs > 0 else 0.02
 
     def _process(self, batch: list[tuple], wall_now: float, t_now: float) -> None:
-        upd = self._monitor.on_messages(batch, wall_now, t_now)
+        self._handle(self._monitor.on_messages(batch, wall_now, t_now))
+
+    def _handle(self, upd: Update) -> None:
         for frame in upd.frames:
             self._publish_frame(frame)
         if upd.bad:
@@ -352,12 +388,15 @@ class MonitorNode(Node):
         self._emit(transitions)
 
 
-def serve(executor: SingleThreadedExecutor, most: int = 64) -> int:
+def serve(executor: SingleThreadedExecutor, most: int = 64,
+          between: Callable[[], Any] | None = None) -> int:
     """
     Run every callback that is ready now (at most ``most``) and return how many ran.
 
     One executor pass runs a single callback; the vibration subscription is nearly always
     ready, so a pass alone would leave a service request (set_parameters) for the next one.
+    ``between`` (if given) is called after each callback (a fleet publishes what fell due
+    meanwhile).
     """
     ran = 0
     while ran < most:
@@ -369,6 +408,8 @@ def serve(executor: SingleThreadedExecutor, most: int = 64) -> int:
         if handler.exception() is not None:
             raise handler.exception()
         ran += 1
+        if between is not None:
+            between()
     return ran
 
 

@@ -60,6 +60,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 from rclpy.qos import qos_profile_sensor_data, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
+from .cdr import float64_multiarray_cdr
 from .messages import array_message
 from .node_main import run_node
 from .parameters import (changes_of, check_changes, coerce_types, declare_specs, ours,
@@ -212,9 +213,13 @@ class SimulatorNode(Node):
         with self._lock:
             return self._pacer.due_at(n_end)
 
-    def produce(self) -> bool:
-        """Compute the messages due soon (the owner's call when driven; see _produce)."""
-        return self._produce()
+    def produce(self, most: int = MAX_MESSAGES_PER_TICK) -> bool:
+        """
+        Compute the messages due soon, at most ``most`` (the owner's call when driven).
+
+        True if more are wanted now (see :meth:`_produce`).
+        """
+        return self._produce(most)
 
     # -- timing -------------------------------------------------------------------------
     def _stamp(self, first_index: int) -> layout.Stamp:
@@ -264,7 +269,7 @@ class SimulatorNode(Node):
         while q and q[0][0] <= due:
             if self._reliable and not self._may_publish():
                 break
-            n_end, msg, fault, rpm = q.popleft()
+            n_end, msg, n, fault, rpm = q.popleft()
             self._pub.publish(msg)
             self._speed_rpm = rpm
             self.messages_published += 1
@@ -275,7 +280,7 @@ class SimulatorNode(Node):
             self.lateness.add(late, self._message_wall_s())
             if fault is not None:         # the change is in the signal from this message on
                 self._fault_values = fault
-                self._publish_fault_state(n_end - msg.layout.dim[0].size)
+                self._publish_fault_state(n_end - n)
             self._grow_crack()
         self._end_profile()
 
@@ -324,12 +329,12 @@ class SimulatorNode(Node):
                 self.get_logger().error(f'producing samples failed: {err!r}')
                 behind = False
 
-    def _produce(self) -> bool:
+    def _produce(self, most: int = MAX_MESSAGES_PER_TICK) -> bool:
         """
         Compute the messages due within produce_ahead_s (at most MAX_AHEAD_MESSAGES ahead).
 
         Switch in a prepared model change between two of them.  True if it stopped at
-        MAX_MESSAGES_PER_TICK with more due (then it runs again at once).
+        ``most`` messages with more due (then it runs again at once).
         """
         self._switch_if_prepared()
         self._submit()
@@ -344,7 +349,7 @@ class SimulatorNode(Node):
         target = min(due + min(ahead, MAX_AHEAD_MESSAGES * spm),
                      self._published + MAX_AHEAD_MESSAGES * spm)
         made = 0
-        while self._produced + spm <= target and made < MAX_MESSAGES_PER_TICK:
+        while self._produced + spm <= target and made < most:
             rpm = self._sim.nominal_rpm
             try:
                 block = self._sim.step(spm)
@@ -356,11 +361,14 @@ class SimulatorNode(Node):
             labels, rows = layout.encode(block, CHANNEL_UNITS, names, stamp)
             fault, self._fault_next = self._fault_next, None
             self._produced += spm
-            self._ready_q.append((self._produced, array_message(labels, rows, stamp.label()),
-                                  fault, rpm))
+            # serialised here (publish(bytes)): a Float64MultiArray of these rows would
+            # cost rclpy more to convert than the rows cost to compute
+            msg = float64_multiarray_cdr([(stamp.label(), spm, rows.size),
+                                          (','.join(labels), len(labels), len(labels))], rows)
+            self._ready_q.append((self._produced, msg, spm, fault, rpm))
             made += 1
             self._switch_if_prepared()
-        return made >= MAX_MESSAGES_PER_TICK
+        return made >= most and self._produced + spm <= target
 
     # -- parameters ---------------------------------------------------------------------
     def _on_set(self, parameters) -> Any:

@@ -639,6 +639,16 @@ class Monitor:
             bad += u.bad
         return Update(frames, transitions, bad, reason)
 
+    def on_undecodable(self, reason: str, wall_now: float, t_now: float) -> Update:
+        """
+        Count a message that could not be read at all (its bytes): bad input ``layout``.
+
+        As :meth:`on_message` counts a message whose layout breaks the contract.
+        """
+        self.received += 1
+        self._wall_msg = wall_now
+        return self._bad('layout', reason, wall_now, t_now)
+
     def _continuous(self, messages: Sequence[tuple], wall_now: float,
                     t_now: float) -> Update | None:
         """
