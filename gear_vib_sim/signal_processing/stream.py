@@ -46,6 +46,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from fractions import Fraction
+import functools
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -74,6 +75,27 @@ def _rate_text(rate_hz: float) -> str:
     """Return the shortest decimal text that reads back as ``rate_hz`` ('51200' for 51200.0)."""
     value = float(rate_hz)
     return str(int(value)) if value.is_integer() else repr(value)
+
+
+_PERIOD_TABLE_MAX = 1 << 20     # samples per whole number of seconds tabulated at most
+
+
+@functools.lru_cache(maxsize=16)
+def _fraction(rate_hz: float) -> Fraction:
+    return Fraction(_rate_text(rate_hz))
+
+
+@functools.lru_cache(maxsize=4)
+def _period_ns(p: int, q: int) -> np.ndarray:
+    """
+    Return the ns of samples 0 .. p-1 after the start of a period of q s at p / q Hz.
+
+    Each rounded to the nearest ns, as :meth:`Stamp.time_ns` rounds (read-only, cached).
+    """
+    r = np.arange(p, dtype=np.int64)
+    out = (2 * r * (_NS * q) + p) // (2 * p)
+    out.flags.writeable = False
+    return out
 
 
 @dataclass(frozen=True)
@@ -105,7 +127,7 @@ class Stamp:
     @property
     def rate(self) -> Fraction:
         """Return the sample rate as an exact rational number (of its decimal text)."""
-        return Fraction(self.rate_text)
+        return _fraction(self.rate_hz)
 
     def label(self) -> str:
         """Return the ``layout.dim[0]`` label that carries this stamp."""
@@ -152,6 +174,16 @@ class Stamp:
         p, q = rate.numerator, rate.denominator
         if n <= 0:
             return np.zeros(0, dtype=np.int64)
+        if p <= _PERIOD_TABLE_MAX and 2 * p * _NS * q < 2 ** 62:
+            # sample s p + r is at s 1e9 q + frac[r]: slices of one table per rate
+            s0, r0 = divmod(self.first_index, p)
+            frac = _period_ns(p, q)
+            base = self.t0_ns + s0 * (_NS * q)
+            if r0 + n <= p:
+                return base + frac[r0:r0 + n]
+            k = np.arange(r0, r0 + n, dtype=np.int64)
+            s, r = np.divmod(k, p)
+            return base + s * (_NS * q) + frac[r]
         if 2 * p * _NS * q < 2 ** 62:
             # idx = s p + r: idx 1e9 q / p = s 1e9 q + r 1e9 q / p, each term in int64
             s, r = np.divmod(self.first_index + np.arange(n, dtype=np.int64), p)
