@@ -159,8 +159,10 @@ class Run:
         env = dict(os.environ, PYTHONUNBUFFERED='1',
                    PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get('PYTHONPATH', ''))
         if mode == 'packed':
+            start = tempfile.mkdtemp(prefix='start_', dir=log_dir)
             argvs = [[sys.executable, '-m', 'gear_vib_sim.ros.fleet', str(fleet_file),
-                      '--part', f'{i}/{processes}'] for i in range(processes)]
+                      '--part', f'{i}/{processes}', '--start-together', start]
+                     for i in range(processes)]
         else:
             argvs = []
             for gb in fleet.gearboxes:

@@ -25,6 +25,7 @@ each running every K-th gearbox (a simulator and a monitor in the gearbox's name
 ``processes:=0`` (the default) takes the file's ``processes``, else one per core.
 """
 import sys
+import tempfile
 
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction
@@ -40,8 +41,9 @@ def packed_processes(context):
     count = int(LaunchConfiguration('processes').perform(context))
     fleet = load_fleet(path)
     count = max(1, min(count, len(fleet.gearboxes))) if count else fleet.process_count()
+    start = tempfile.mkdtemp(prefix='gear_vib_fleet_start_')     # the parts start together
     return [ExecuteProcess(cmd=[sys.executable, '-m', 'gear_vib_sim.ros.fleet', path,
-                                '--part', f'{i}/{count}'],
+                                '--part', f'{i}/{count}', '--start-together', start],
                            name=f'fleet_{i}', output='screen', sigterm_timeout='5')
             for i in range(count)]
 

@@ -169,6 +169,10 @@ def test_each_monitor_alarms_on_its_own_gearbox_only(fleet):
         assert probe.spin_until(lambda n=n: len(watch.vib[n]) >= 3, 10), n
         labels = block_of(watch.vib[n][-1]).labels
         assert labels == ('time_s', 'pinion_angle_rad', 'pinion_y_accel_mps2')
+    # the two processes built their nodes, then started every stream together: sample 0
+    # of each gearbox (its stamp's t0) at the same instant, whichever process it is in
+    t0 = {n: block_of(watch.vib[n][-1]).stamp.t0_ns for n in NAMESPACES}
+    assert max(t0.values()) - min(t0.values()) < 60e6, t0
 
 
 def test_the_nodes_services_and_workers_are_those_of_single_nodes(fleet):

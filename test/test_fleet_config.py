@@ -273,8 +273,11 @@ def test_the_launch_file_starts_the_processes_gear_vib_fleet_starts(monkeypatch)
     for processes, k in (('0', min(os.cpu_count(), 5)), ('3', 3), ('9', 5)):
         procs = fn({'fleet': str(EXAMPLE), 'processes': processes})
         cmds = [p.kwargs['cmd'] for p in procs]
+        start = cmds[0][-1]           # one directory shared by the parts, empty
+        assert Path(start).is_dir() and not any(Path(start).iterdir())
         assert cmds == [[sys.executable, '-m', 'gear_vib_sim.ros.fleet', str(EXAMPLE),
-                         '--part', f'{i}/{k}'] for i in range(k)], processes
+                         '--part', f'{i}/{k}', '--start-together', start]
+                        for i in range(k)], processes
     bad = ROOT / 'launch' / 'no_such_fleet.yaml'
     with pytest.raises(OSError):
         fn({'fleet': str(bad), 'processes': '0'})

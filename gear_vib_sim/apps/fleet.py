@@ -225,8 +225,10 @@ def _run(fleet: Any, args: argparse.Namespace) -> int:
     view = table = None
     code = 0
     try:
+        start = tempfile.mkdtemp(prefix='start_', dir=log_dir)   # the parts start together
         for i in range(k):
             argv = [sys.executable, '-m', 'gear_vib_sim.ros.fleet', path, '--part', f'{i}/{k}']
+            argv += ['--start-together', start]
             if args.nodes != 'both':
                 argv += ['--nodes', args.nodes]
             children.append(Child(f'fleet_{i}', argv, log_dir, env))

@@ -47,6 +47,7 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 import multiprocessing
 import os
+from pathlib import Path
 import signal
 import sys
 import threading
@@ -71,6 +72,7 @@ __all__ = ['SharedWorker', 'FleetProcess', 'main', 'parameters_of']
 
 MIN_TICK_S = 0.002        # shortest fallback period of the loop (no message computed yet)
 MIN_SLEEP_S = 0.0005      # the loop sleeps at least this long between two passes
+START_WAIT_S = 300.0      # a part waits this long at most for the others (StartBarrier)
 
 
 class SharedWorker:
@@ -285,8 +287,36 @@ class FleetProcess:
               flush=True)
 
 
+class StartBarrier:
+    """
+    Part ``index`` of ``count`` processes waits for the others before its streams start.
+
+    Each process builds its nodes (a model build is CPU work of seconds), then marks
+    itself ready in the shared directory and waits until every part has: so no process
+    publishes while another still builds beside it, and every stream of the fleet starts
+    at the same instant.  A part that never comes (it failed) is waited for
+    ``START_WAIT_S`` at most.
+    """
+
+    def __init__(self, directory: str | os.PathLike, index: int, count: int) -> None:
+        self.directory, self.index, self.count = Path(directory), index, count
+
+    def wait(self, stop: threading.Event) -> bool:
+        """Mark this part ready and wait for the others; False if some never came."""
+        self.directory.mkdir(parents=True, exist_ok=True)
+        (self.directory / f'ready.{self.index}').touch()
+        end = time.monotonic() + START_WAIT_S
+        while not stop.is_set():
+            if all((self.directory / f'ready.{i}').exists() for i in range(self.count)):
+                return True
+            if time.monotonic() > end:
+                return False
+            time.sleep(0.02)
+        return True
+
+
 def run(gearboxes: Sequence[Gearbox], args: list[str] | None = None,
-        nodes: str = 'both') -> int:
+        nodes: str = 'both', barrier: StartBarrier | None = None) -> int:
     """Run ``gearboxes`` in this process until SIGINT/SIGTERM; return the exit code."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     fleet = None
@@ -306,6 +336,9 @@ def run(gearboxes: Sequence[Gearbox], args: list[str] | None = None,
     try:
         fleet = FleetProcess()
         fleet.add(gearboxes, nodes)
+        if barrier is not None and not barrier.wait(fleet._stop):
+            print(f'fleet: part {barrier.index}/{barrier.count}: not every part was ready '
+                  f'after {START_WAIT_S:g} s; starting anyway', file=sys.stderr, flush=True)
         fleet.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -332,6 +365,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('fleet', metavar='FLEET.yaml')
     parser.add_argument('--part', default='0/1', metavar='I/K',
                         help='run gearboxes I, I+K, I+2K, ... (default 0/1: all)')
+    parser.add_argument('--start-together', metavar='DIR', default=None,
+                        help='start the streams only when every part of --part I/K given '
+                             'the same (shared, empty) directory has built its nodes, at '
+                             f'most {START_WAIT_S:g} s (gear-vib fleet and the launch '
+                             'file pass one)')
     parser.add_argument('--nodes', choices=('both', 'simulators', 'monitors'),
                         default='both', help='run both nodes of each gearbox (default), or '
                                              'only one kind (the other runs on another host)')
@@ -353,7 +391,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     pin_blas_threads()
     keep_freed_memory()
-    return run(share, ['fleet', *ros_args], args.nodes)
+    barrier = (None if args.start_together is None
+               else StartBarrier(args.start_together, index, count))
+    return run(share, ['fleet', *ros_args], args.nodes, barrier)
 
 
 if __name__ == '__main__':
