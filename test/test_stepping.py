@@ -485,3 +485,46 @@ def test_the_kernels_taylor_matches_the_exact_exponential_from_mild_to_stiff(sca
         fn(a, 1.0, v0.copy(), r, t)
         err = np.max(np.abs(r - want))
         assert err <= 1e-11 * np.max(np.abs(want)) + 1e-14 * np.max(np.abs(v0)), (fn, err)
+
+
+# a set the parameter fuzz accepted (bench/fuzz_stepping.py, seed 20261215, update 178)
+# whose stepped motion diverged: a very soft mesh (about 840 N/m, a static transmission
+# error of 110 m) under a hugely overdamped mesh mode (cm h / m_eq about 4e4)
+SOFT_OVERDAMPED_MESH = {
+    'pinion_teeth': 28, 'gear_teeth': 24, 'module_m': 0.04577862700894005,
+    'face_width_m': 0.00260364367300322, 'pressure_angle_deg': 19.269735197160752,
+    'addendum_coeff': 1.2301585556042371, 'youngs_modulus_pa': 1e9,
+    'poisson_ratio': 0.45763956401797706, 'pinion_bore_radius_m': 0.5,
+    'root_fillet_radius_coeff': 0.07050705518732911, 'crack_angle_deg': 42.05637012780834,
+    'crack_start_height_m': 0.014479961397768698, 'pinion_speed_rpm': 1011.0259756007094,
+    'load_torque_nm': 48917.277249042345, 'pinion_inertia_kgm2': 9.807588979304946e-06,
+    'gear_inertia_kgm2': 2.439806887429944e-05, 'pinion_mass_kg': 458.32837191344646,
+    'gear_mass_kg': 0.40327095371783966,
+    'pinion_bearing_stiffness_n_per_m': 748522084.3355238,
+    'gear_bearing_stiffness_n_per_m': 14433406340.552685,
+    'pinion_bearing_damping_ns_per_m': 1e7, 'mesh_damping_ns_per_m': 460003.1193476174,
+    'friction_coeff': 0.18547473080692772, 'drive_bandwidth_hz': 0.1}
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason='stepping misrepresents a hugely overdamped mesh mode (the '
+                          'interpolated step propagators are suspected; not fixed)')
+def test_a_soft_overdamped_mesh_transmits_the_load():
+    """
+    The mean mesh force over 2 ms is the quasi-static one (the load through the mesh).
+
+    The gear's moment balance gives ``N = Tg / (rb2 - mu Lg)`` at every angle; over 2 ms
+    (about one mesh period) a motion that stays near its quasi-static start transmits
+    that on average (scipy Radau, rtol 1e-9, on these values: 9.26e4 N, standard
+    deviation 490 N).
+    """
+    dyn = GearDynamics(SOFT_OVERDAMPED_MESH)
+    model = SteppingModel(dyn, ['mesh_force'], FS, 0.0,
+                          omega_max=SOFT_OVERDAMPED_MESH['pinion_speed_rpm'] * math.pi / 30)
+    z0 = model.static_state(0.0)
+    n = int(0.002 * FS) * model.substeps
+    z, phi, terms = model.integrate(z0, 0.0, n, SpeedProfile.constant(
+        SOFT_OVERDAMPED_MESH['pinion_speed_rpm']))
+    force = model.outputs(z, phi, terms)[0]
+    quasi_static = dyn.load / (dyn.rb2 - dyn.mu * terms[:, 3])
+    assert np.mean(force) == pytest.approx(np.mean(quasi_static), rel=0.05)
