@@ -298,6 +298,23 @@ def test_a_speed_cannot_change_under_a_running_profile():
     s.prepare({'pinion_speed_rpm': 500.0, 'speed_profile': []})   # together: fine
 
 
+def test_a_profile_dropped_mid_ramp_gives_the_constant_speed_of_the_parameters():
+    """An empty speed_profile means the constant pinion_speed_rpm, also in mid-ramp."""
+    s = Simulator({'pinion_speed_rpm': 5.0, 'speed_profile': [0.0, 5.0, 2.0, 3000.0]},
+                  channels=['pinion_angle', 'pinion_y_accel'])
+    s.step(int(FS))                                     # 1 s: half way up the ramp
+
+    def rpm_now(seconds: float) -> float:
+        """Mean speed over the next ``seconds`` (whole mesh periods: no vibration in it)."""
+        a = s.step(int(seconds * FS))['pinion_angle']
+        return 60.0 * (a[-1] - a[0]) / (2.0 * math.pi * seconds)
+    assert 1000.0 < rpm_now(0.1) < 3000.0               # the ramp runs
+    s.apply(s.prepare({'speed_profile': []}))
+    assert s.stepping and s.nominal_rpm == 5.0
+    rpm_now(2.0)                                        # the controller pulls it down
+    assert rpm_now(2.0) == pytest.approx(5.0, rel=0.01)   # 2 s: 5 mesh periods at 5 rpm
+
+
 # -- bounded cost ---------------------------------------------------------------------------
 def test_one_rpm_builds_in_bounded_memory():
     """

@@ -331,8 +331,11 @@ class Simulator:
         if isinstance(new, SteppingModel):
             values = prepared.values
             if 'speed_profile' in prepared.changes or self._stream is None:
-                profile = _profile_from(values.get('speed_profile') or [], n / self.sample_rate,
-                                        omega / RPM_TO_RAD_S, theta)
+                # a new profile starts from the speed now; no profile is the constant
+                # pinion_speed_rpm (the speed controller pulls the shaft to it)
+                flat = values.get('speed_profile') or []
+                rpm = omega / RPM_TO_RAD_S if flat else float(values['pinion_speed_rpm'])
+                profile = _profile_from(flat, n / self.sample_rate, rpm, theta)
             else:                       # the profile in progress goes on
                 profile = self._stream.profile
             omega_new = float(profile.omega(n / self.sample_rate))
