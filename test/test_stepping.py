@@ -29,6 +29,7 @@ from gear_vib_sim.physics.params import resolve
 from gear_vib_sim.physics.reference import solve_reference
 from gear_vib_sim.physics.speed_profile import parse_profile, SpeedProfile
 from gear_vib_sim.physics.stepping import _chain_py, COMPILED, SteppingModel
+from gear_vib_sim.physics.validation import check_buildable
 import numpy as np
 import pytest
 
@@ -523,9 +524,38 @@ SOFT_OVERDAMPED_MESH = {
     'friction_coeff': 0.18547473080692772, 'drive_bandwidth_hz': 0.1}
 
 
+def test_a_mesh_that_deflects_more_than_a_module_is_refused_with_the_parameter_named():
+    """
+    The set the core fuzz found diverging is refused before any build.
+
+    Its teeth would deflect by about 150 m under the load (a module is 46 mm): the
+    stiffness model does not hold there, and the check names the parameter changed.
+    """
+    from gear_vib_sim.physics.cost import static_deflection_m
+    values = resolve(SOFT_OVERDAMPED_MESH)
+    delta, k_min = static_deflection_m(GearDynamics(values))
+    by_hand = values['load_torque_nm'] / GearDynamics(values).rb2 / k_min
+    assert delta == pytest.approx(by_hand) and delta > 100 * values['module_m']
+    with pytest.raises(ParameterError, match='deflect') as err:
+        check_buildable(values, {'youngs_modulus_pa', 'pinion_speed_rpm'})
+    assert err.value.name == 'youngs_modulus_pa'
+    with pytest.raises(ParameterError, match='deflect') as err:
+        Simulator(SOFT_OVERDAMPED_MESH)
+    # the defaults deflect by well under a hundredth of a module, and stay accepted
+    d0, _ = static_deflection_m(GearDynamics({}))
+    assert d0 < 0.01 * resolve({})['module_m']
+    check_buildable(resolve({}))
+    # the same gear pair at a load that deflects it by twice its module: refused
+    heavy = 2.0 * resolve({})['load_torque_nm'] * resolve({})['module_m'] / d0
+    with pytest.raises(ParameterError, match='deflect') as err:
+        check_buildable(resolve({'load_torque_nm': heavy}), {'load_torque_nm'})
+    assert err.value.name == 'load_torque_nm'
+
+
 @pytest.mark.xfail(strict=True, raises=AssertionError,
                    reason='stepping misrepresents a hugely overdamped mesh mode (the '
-                          'interpolated step propagators are suspected; not fixed)')
+                          'interpolated step propagators are suspected; such a set is '
+                          'refused by check_deflection, so no user reaches it)')
 def test_a_soft_overdamped_mesh_transmits_the_load():
     """
     The mean mesh force over 2 ms is the quasi-static one (the load through the mesh).

@@ -55,9 +55,11 @@ from .equations import GearDynamics, TWO_PI
 from .params import ParameterError
 from .propagation import _gauss_points
 
-__all__ = ['BuildPlan', 'plan', 'highest_frequency_hz', 'MAX_SUBSTEPS']
+__all__ = ['BuildPlan', 'plan', 'highest_frequency_hz', 'MAX_SUBSTEPS', 'check_deflection',
+           'static_deflection_m']
 
 MAX_SUBSTEPS = 8                   # stepping steps per sample beyond which it is too slow
+MAX_DEFLECTION_MODULES = 1.0       # static mesh deflection at most this many modules
 BYTES_PER_INTERVAL = 14e3          # table build peak, per grid interval ...
 BYTES_PER_INTERVAL_CHANNEL = 700.0  # ... and per channel and interval
 SECONDS_PER_INTERVAL = 2.5e-4      # table build time per interval (one core)
@@ -153,6 +155,7 @@ def plan(values: Mapping[str, Any], n_channels: int, sample_rate: float,
     """
     if dyn is None:  # the analytical stiffness: an FE curve would take seconds to build
         dyn = GearDynamics(dict(values, stiffness_model='analytical'))
+    check_deflection(dyn, changed)
     f_max = highest_frequency_hz(dyn)
     rpm = float(values['pinion_speed_rpm'])
     intervals = _table_intervals(f_max, rpm, sample_rate, dyn.pair.pinion.teeth,
@@ -175,6 +178,52 @@ def plan(values: Mapping[str, Any], n_channels: int, sample_rate: float,
         + ('' if stepping else f', and a tabulated revolution {mem:.0f} MB and {secs:.0f} s '
                                f'(build_memory_mb {memory_mb:g}, build_time_s {build_s:g})')
         + hint))
+
+
+# the parameters that set the static mesh deflection, the likeliest culprit first
+_DEFLECTION_PARAMS = ('load_torque_nm', 'youngs_modulus_pa', 'face_width_m', 'module_m',
+                      'pinion_teeth', 'gear_teeth', 'pressure_angle_deg', 'addendum_coeff',
+                      'dedendum_coeff', 'poisson_ratio', 'root_fillet_radius_coeff',
+                      'pinion_bore_radius_m', 'gear_bore_radius_m',
+                      'fillet_foundation_theta_f')
+
+
+def static_deflection_m(dyn: GearDynamics) -> tuple[float, float]:
+    """
+    Return (largest quasi-static mesh deflection in m, lowest mesh stiffness in N/m).
+
+    The gear's load over its base radius, ``load_torque_nm / rb2``, carried by the mesh
+    stiffness (Eqs. 1-14) where it is lowest over a revolution (64 angles per mesh period;
+    friction left out).
+    """
+    z = dyn.pair.pinion.teeth
+    k = dyn.mesh_terms(np.arange(64 * z) * (TWO_PI / (64 * z)))[..., 0]
+    k_min = float(np.min(k))
+    return dyn.load / dyn.rb2 / k_min if k_min > 0 else math.inf, k_min
+
+
+def check_deflection(dyn: GearDynamics, changed: set[str] | None = None) -> None:
+    """
+    Raise ParameterError when the teeth would deflect by more than the module under load.
+
+    The potential energy method (Eqs. 1-14) is linear elasticity of a tooth whose shape
+    does not change: a static mesh deflection of the tooth's own size (the module) would
+    make the teeth pass through each other, and the dynamic model has no meaning there
+    (such a model also defeats the stepping, whose mesh mode becomes hugely overdamped).
+    Real gears deflect by well under a hundredth of the module at their rated load.
+    """
+    delta, k_min = static_deflection_m(dyn)
+    module = float(dyn.values['module_m'])
+    if delta <= MAX_DEFLECTION_MODULES * module:
+        return
+    blamed = [n for n in _DEFLECTION_PARAMS if changed and n in changed]
+    name = blamed[0] if blamed else 'load_torque_nm'
+    raise ParameterError(name, (
+        f'under load_torque_nm {dyn.load:g} N m the teeth would deflect by {delta:.3g} m, '
+        f'{delta / module:.3g} times module_m {module:g} (mesh stiffness {k_min:.3g} N/m '
+        f'where it is lowest): the stiffness model holds for deflections far below the '
+        f'module; lower the load or make the teeth stiffer (youngs_modulus_pa, '
+        f'face_width_m, module_m)'))
 
 
 # parameters that set the highest natural frequency, and the direction that lowers it

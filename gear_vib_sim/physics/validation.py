@@ -114,7 +114,8 @@ _COST_PARAMS = frozenset({
     'fillet_foundation_theta_f', 'pinion_inertia_kgm2', 'gear_inertia_kgm2',
     'pinion_mass_kg', 'gear_mass_kg', 'pinion_bearing_stiffness_n_per_m',
     'gear_bearing_stiffness_n_per_m', 'drive_bandwidth_hz', 'sample_rate_hz',
-    'build_memory_mb', 'build_time_s', 'pinion_speed_rpm', 'speed_profile', 'channels'})
+    'build_memory_mb', 'build_time_s', 'pinion_speed_rpm', 'speed_profile', 'channels',
+    'load_torque_nm'})
 COST_PARAMS = _COST_PARAMS
 """The parameters :func:`check_buildable` depends on: two sets equal in these build alike."""
 
@@ -126,7 +127,8 @@ def check_buildable(values: Mapping[str, Any], changed: set[str] | None = None,
 
     :func:`.cost.plan` on the whole set, when one of the parameters that move its cost
     changed (None: always): a tabulated revolution within ``build_memory_mb`` and
-    ``build_time_s``, or steps in time that keep up with the sample rate.  Costs a
+    ``build_time_s``, or steps in time that keep up with the sample rate; and a static
+    mesh deflection below the module (:func:`.cost.check_deflection`).  Costs a
     mesh-stiffness build (a few tenths of a second).
     """
     if changed is not None and not (set(changed) & _COST_PARAMS):
