@@ -48,82 +48,9 @@ from gear_vib_sim.physics.simulator import Simulator  # noqa: E402
 from gear_vib_sim.physics.validation import (check_buildable, check_channels,  # noqa: E402
                                              check_consistency)
 
-SKIP = {'real_time_factor', 'publish_period_s', 'produce_ahead_s', 'fault_state_period_s',
-        'crack_growth_rate_mps', 'crack_depth_growth_rate_mps', 'crack_growth_step_s',
-        'build_memory_mb', 'build_time_s', 'reliable', 'sample_rate_hz'}
-FUZZED = [n for n, s in ALL_SPECS.items() if n not in SKIP]
-CHANNEL_SETS = [['pinion_y_accel'], ['pinion_y_accel', 'gear_y_accel', 'pinion_y_disp'],
-                ['pinion_x_accel', 'pinion_y_accel', 'gear_x_accel', 'gear_y_accel',
-                 'pinion_x_disp', 'pinion_y_disp', 'gear_x_disp', 'gear_y_disp']]
-
-
-def doubles(*xs):
-    return [float(x) for x in xs]
-
-
-# _valid and _update: as test/test_fuzz.py draws them
-def _valid(rng, name, state):
-    spec = ALL_SPECS[name]
-    if name == 'channels':
-        return rng.choice(CHANNEL_SETS)
-    if name == 'speed_profile':
-        return doubles(*rng.choice([[], [0.5, rng.uniform(200, 3000)],
-                                    [0.0, rng.uniform(1, 50), 0.6, rng.uniform(100, 2500)]]))
-    if spec.choices:
-        return rng.choice(spec.choices)
-    if spec.kind is bool:
-        return rng.random() < 0.5
-    lo, hi = spec.low, spec.high
-    if spec.kind is int:
-        near = state[name]
-        return int(min(hi, max(lo, near + rng.randint(-5, 5))))
-    if name.startswith('crack_') and name.endswith('_m'):
-        return rng.choice([0.0, rng.uniform(0.0, 2e-3), rng.uniform(0.0, 0.02)])
-    if lo > 0 and hi / lo > 100:
-        x = math.log(state[name]) + rng.gauss(0.0, 1.5)
-        return float(min(hi, max(lo, math.exp(x))))
-    return rng.uniform(lo, hi)
-
-
-def _update(rng, state):
-    kind = rng.choices(['valid', 'boundary', 'invalid', 'type', 'joint', 'atomic'],
-                       [40, 10, 15, 10, 10, 15])[0]
-    name = rng.choice(FUZZED)
-    spec = ALL_SPECS[name]
-    if kind == 'valid':
-        return kind, {name: _valid(rng, name, state)}
-    if kind == 'boundary' and spec.low is not None:
-        return kind, {name: rng.choice([spec.low, spec.high])}
-    if kind in ('boundary', 'invalid'):
-        if spec.low is not None and spec.kind is float:
-            bad = rng.choice([spec.low - abs(spec.low) * 0.5 - 1e-3, spec.high * 10.0 + 1.0,
-                              float('nan'), float('inf'), -float('inf')])
-        elif spec.kind is int and spec.low is not None:
-            bad = rng.choice([spec.low - 1, spec.high + 1])
-        elif name == 'channels':
-            bad = rng.choice([['bogus'], [], ['time_s'], ['pinion_angle', 'pinion_y_accel'],
-                              ['pinion_y_accel', 'pinion_y_accel']])
-        elif name == 'speed_profile':
-            bad = doubles(*rng.choice([[1.0], [1.0, 100.0, 0.5, 200.0], [-1.0, 100.0],
-                                       [1.0, 0.5], [1.0, 50000.0], [float('nan'), 10.0]]))
-        else:
-            bad = 'nonsense'
-        return 'invalid', {name: bad}
-    if kind == 'type':
-        wrong = {float: ['12', True, [1.0, 2.0]], int: [2.5, 'x', False],
-                 str: [3.0, 7], bool: ['yes', 1.0], list: [1.5, 'pinion_y_accel']}
-        return kind, {name: rng.choice(wrong.get(spec.kind, ['x']))}
-    if kind == 'joint':
-        return kind, rng.choice([
-            {'crack_length_m': state['face_width_m'] + 0.005, 'crack_depth_m': 1e-3},
-            {'crack_depth_end_m': state['crack_depth_m'] + 1e-3},
-            {'face_width_m': max(1e-4, state['crack_length_m'] - 1e-3)},
-            {'anti_alias_cutoff_hz': 30000.0},
-            {'pinion_teeth': 200, 'cracked_tooth': 250},
-            {'pinion_bore_radius_m': 0.5},
-        ])
-    names = rng.sample(FUZZED, rng.randint(2, 3))
-    return kind, {n: _valid(rng, n, state) for n in names}
+# the updates are drawn by the ROS fuzz's own functions (the same rng sequence per seed)
+sys.path.insert(0, str(ROOT / 'test'))
+from test_fuzz import _update, FUZZED  # noqa: E402,I100
 
 
 def _coerce(name, value):
