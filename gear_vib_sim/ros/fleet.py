@@ -37,8 +37,10 @@ services and ``/diagnostics``.  What is shared in the process:
   not one per node.
 
 The streams of the process start together (sample 0 of each is due at the same instant),
-so one wake-up publishes a message of every simulator.  SIGINT or SIGTERM stop every node
-of the process; the build worker dies with it.
+so one wake-up publishes a message of every simulator; with ``--start-together DIR`` the
+streams of every part start together too, once all parts have built their nodes
+(:class:`StartBarrier`).  SIGINT or SIGTERM stop every node of the process; the build
+worker dies with it.
 """
 from __future__ import annotations
 
