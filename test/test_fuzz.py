@@ -230,7 +230,10 @@ def test_fuzzed_parameter_updates_never_break_the_node():
     assert all(line.endswith('set back to the values in use') for line in failed), failed
     # a stepped motion that diverged is restarted and its change set back, named
     diverged = [line for line in err.splitlines() if 'stepped motion diverges' in line]
-    named = ' '.join(failed + diverged).replace('__channels__', 'channels')
+    # changes accepted after one that could not be built, set back with it when they do
+    # not fit the values in use, named in their own line
+    also = [line for line in err.splitlines() if 'set back too, accepted after' in line]
+    named = ' '.join(failed + diverged + also).replace('__channels__', 'channels')
     # the node sets the speed itself where a profile ends
     assert all(name in named for name in set_back - {'pinion_speed_rpm', 'speed_profile'}), \
         (set_back, failed, diverged)

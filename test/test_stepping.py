@@ -432,9 +432,11 @@ def test_a_slow_system_with_the_filter_on_still_decimates():
     Its highest natural frequency needs fewer than two steps per sample; the anti-alias
     FIR decimates, so the model takes two (a FIR at the output Nyquist cannot be designed).
     """
+    # a third of the default load: the 0.1 mm face deflects by 0.9 modules (the default
+    # load would be 1.4, refused by check_deflection); the frequencies do not depend on it
     soft = {'face_width_m': 0.0001, 'pinion_bearing_stiffness_n_per_m': 1000.0,
             'gear_bearing_stiffness_n_per_m': 1000.0, 'pinion_inertia_kgm2': 149.0,
-            'pinion_mass_kg': 100.0, 'gear_mass_kg': 100.0}
+            'pinion_mass_kg': 100.0, 'gear_mass_kg': 100.0, 'load_torque_nm': 20.0}
     s = Simulator(soft, build_memory_mb=16)
     assert s.stepping and s.model.substeps >= 2
     assert np.all(np.isfinite(s.step(3000)['pinion_y_accel']))

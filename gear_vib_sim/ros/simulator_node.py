@@ -516,6 +516,24 @@ class SimulatorNode(Node):
         """
         with self._lock:
             names = [k for k in changes if k not in self._pending]
+        res = self._set_back(names)
+        if res is not None and not res.successful:
+            # the changes accepted after this one were checked with its values: they may not
+            # fit the values in use (a face width narrower than a crack that was not built),
+            # so they are set back too, all at once
+            with self._lock:
+                later, self._pending = dict(self._pending), {}
+            res = self._set_back(list(dict.fromkeys([*names, *later])))
+            if res is not None and res.successful:
+                self.get_logger().warning(
+                    f'set back too, accepted after the change that could not be built: '
+                    f'{", ".join(sorted(k.strip("_") for k in later))}')
+        if res is not None and not res.successful:
+            self.get_logger().error(f'could not set the parameters back: {res.reason}')
+        self._publish_fault_state()
+
+    def _set_back(self, names: list[str]) -> Any:
+        """Set ``names`` to the values in use, atomically; the result (None: nothing to do)."""
         if {'speed_profile', 'pinion_speed_rpm'} & set(names):
             # set together: a speed alone is refused while a profile runs
             names = list(dict.fromkeys([*names, 'speed_profile', 'pinion_speed_rpm']))
@@ -524,15 +542,12 @@ class SimulatorNode(Node):
                 self._end_refused = list(self._sim.params['speed_profile'])
         back = self._as_parameters(names, self._sim.params, self._channels_out)
         if not back:
-            return
+            return None
         self._rolling_back = True
         try:
-            res = self.set_parameters_atomically(back)
+            return self.set_parameters_atomically(back)
         finally:
             self._rolling_back = False
-        if not res.successful:
-            self.get_logger().error(f'could not set the parameters back: {res.reason}')
-        self._publish_fault_state()
 
     @staticmethod
     def _as_parameters(names, values: dict, channels: list[str]) -> list[Parameter]:
