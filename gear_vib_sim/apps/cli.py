@@ -370,17 +370,26 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
 
 
 # -- ROS nodes --------------------------------------------------------------------------
+def _imported(module: str, what: str, extras: str) -> Any:
+    """
+    Return the imported ``module``, or None after telling which extra it needs.
+
+    ``what`` names the missing libraries, ``extras`` the pip extras that bring them.
+    """
+    import importlib
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        print(f'gear-vib: {what} is missing ({exc}); install the {extras.replace(",", " and ")}'
+              f" extra{'s' if ',' in extras else ''}: pip install 'gear_vib_sim[{extras}]' "
+              '(scripts/setup does)', file=sys.stderr)
+        return None
+
+
 def _cmd_node(module: str) -> Command:
     def run(args: argparse.Namespace) -> int:
-        import importlib
-        try:
-            node = importlib.import_module(f'gear_vib_sim.ros.{module}')
-        except ImportError as exc:
-            print(f'gear-vib: the ROS 2 client library is missing ({exc}); install the ros '
-                  "extra: pip install 'gear_vib_sim[ros]' (scripts/setup does)",
-                  file=sys.stderr)
-            return 1
-        return node.main(['gear-vib'] + list(args.ros_args))
+        node = _imported(f'gear_vib_sim.ros.{module}', 'the ROS 2 client library', 'ros')
+        return 1 if node is None else node.main(['gear-vib'] + list(args.ros_args))
     return run
 
 
@@ -402,13 +411,8 @@ def _add_demo_args(parser: argparse.ArgumentParser) -> None:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    try:
-        from . import demo
-    except ImportError as exc:
-        print(f'gear-vib: the ROS 2 client library is missing ({exc}); install the ros '
-              "extra: pip install 'gear_vib_sim[ros]' (scripts/setup does)", file=sys.stderr)
-        return 1
-    return demo.run(args)
+    demo = _imported('gear_vib_sim.apps.demo', 'the ROS 2 client library', 'ros')
+    return 1 if demo is None else demo.run(args)
 
 
 # -- aggregator-config ------------------------------------------------------------------
@@ -452,15 +456,9 @@ def _cmd_params(args: argparse.Namespace) -> int:
 # -- record / play (ROS 2 bags on a live graph) -----------------------------------------
 def _cmd_bag(module: str) -> Command:
     def run(args: argparse.Namespace) -> int:
-        import importlib
-        try:
-            mod = importlib.import_module(f'gear_vib_sim.apps.{module}')
-        except ImportError as exc:
-            print(f'gear-vib: the ROS 2 client library or rosbags is missing ({exc}); '
-                  "install the ros and data extras: pip install 'gear_vib_sim[ros,data]' "
-                  '(scripts/setup does)', file=sys.stderr)
-            return 1
-        return mod.run(args)
+        mod = _imported(f'gear_vib_sim.apps.{module}', 'the ROS 2 client library or rosbags',
+                        'ros,data')
+        return 1 if mod is None else mod.run(args)
     return run
 
 

@@ -56,15 +56,13 @@ import threading
 import time
 from typing import Any, Sequence
 
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
 
 from .fleet_config import FleetError, Gearbox, load_fleet, parse_part
 from .monitor_node import (ARRIVAL_SLACK_S, MonitorNode, serve, SERVE_PERIOD_S,
                            WAKE_PERIOD_S)
-from .node_main import _interrupt
+from .node_main import _interrupt, run_ros
 from .process import keep_freed_memory, pin_blas_threads
 from .simulator_node import _worker_init, _worker_ready, SimulatorNode
 from ..physics.params import ParameterError
@@ -320,8 +318,7 @@ class StartBarrier:
 def run(gearboxes: Sequence[Gearbox], args: list[str] | None = None,
         nodes: str = 'both', barrier: StartBarrier | None = None) -> int:
     """Run ``gearboxes`` in this process until SIGINT/SIGTERM; return the exit code."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    fleet = None
+    fleet: FleetProcess | None = None
 
     def on_signal(signum: int, frame: object) -> None:
         # while the loop runs, it ends at its next pass: an exception raised here could
@@ -333,31 +330,19 @@ def run(gearboxes: Sequence[Gearbox], args: list[str] | None = None,
         else:
             _interrupt(signum, frame)
 
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    code = 0
-    try:
+    def body() -> None:
+        nonlocal fleet
         fleet = FleetProcess()
         fleet.add(gearboxes, nodes)
         if barrier is not None and not barrier.wait(fleet._stop):
             print(f'fleet: part {barrier.index}/{barrier.count}: not every part was ready '
                   f'after {START_WAIT_S:g} s; starting anyway', file=sys.stderr, flush=True)
         fleet.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ParameterError as err:
-        print(f'fleet: invalid parameter: {err}', file=sys.stderr)
-        code = 2
-    finally:
-        for s in previous:
-            signal.signal(s, signal.SIG_IGN)
-        try:
-            if fleet is not None:
-                fleet.destroy()
-        finally:
-            rclpy.try_shutdown()
-            for s, handler in previous.items():
-                signal.signal(s, handler)
-    return code
+
+    def cleanup() -> None:
+        if fleet is not None:
+            fleet.destroy()
+    return run_ros('fleet', body, cleanup, args, on_signal)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -25,13 +25,10 @@ from typing import Callable, Iterable
 
 from diagnostic_msgs.msg import DiagnosticArray
 import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
-from .view import _level, _row, RELIABLE
+from .view import _level, _row, LATCHED, private_node, RELIABLE
 
 __all__ = ['FleetView']
 
@@ -50,13 +47,8 @@ class FleetView:
     def __init__(self, namespaces: Iterable[str], on_fault: Callable, on_frame: Callable,
                  on_diagnostics: Callable):
         self.namespaces = ['/' + ns.strip('/') for ns in namespaces]
-        self.context = Context()
-        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node('fleet_watch', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.context, self.node, self.executor = private_node('fleet_watch')
+        latched = LATCHED
         deep = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
         n = self.node
         for ns in self.namespaces:

@@ -48,21 +48,22 @@ def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
-def run_node(label: str, make_node: Callable[[], Node], args: list[str] | None = None,
-             spin: Callable[[SingleThreadedExecutor, Node], None] | None = None) -> int:
-    """Create the node with ``make_node`` and spin it (``spin(executor, node)`` if given)."""
+def run_ros(label: str, body: Callable[[], None], cleanup: Callable[[], None],
+            args: list[str] | None = None,
+            on_signal: Callable[[int, object], None] = _interrupt) -> int:
+    """
+    Run ``body`` in an rclpy process until it returns or SIGINT/SIGTERM; the exit code.
+
+    rclpy without its signal handlers (``on_signal`` instead; by default it raises
+    KeyboardInterrupt once and ignores further signals); a ParameterError or rclpy's
+    invalid start-up parameter ends it with code 2 and one line naming the parameter.
+    ``cleanup`` runs in any case, with the signals ignored, before rclpy shuts down.
+    """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    previous = {s: signal.signal(s, _interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = None
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     code = 0
     try:
-        node = make_node()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        if spin is None:
-            executor.spin()
-        else:
-            spin(executor, node)
+        body()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ParameterError as err:
@@ -78,10 +79,29 @@ def run_node(label: str, make_node: Callable[[], Node], args: list[str] | None =
         for s in previous:
             signal.signal(s, signal.SIG_IGN)
         try:
-            if node is not None:
-                node.destroy_node()
+            cleanup()
         finally:
             rclpy.try_shutdown()
             for s, handler in previous.items():
                 signal.signal(s, handler)
     return code
+
+
+def run_node(label: str, make_node: Callable[[], Node], args: list[str] | None = None,
+             spin: Callable[[SingleThreadedExecutor, Node], None] | None = None) -> int:
+    """Create the node with ``make_node`` and spin it (``spin(executor, node)`` if given)."""
+    made: list[Node] = []
+
+    def body() -> None:
+        made.append(make_node())
+        executor = SingleThreadedExecutor()
+        executor.add_node(made[0])
+        if spin is None:
+            executor.spin()
+        else:
+            spin(executor, made[0])
+
+    def cleanup() -> None:
+        if made:
+            made[0].destroy_node()
+    return run_ros(label, body, cleanup, args)

@@ -50,6 +50,25 @@ def _level(level: Any) -> int:
     return level[0] if isinstance(level, (bytes, bytearray)) else int(level)
 
 
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def private_node(name: str, namespace: str | None = None) -> tuple[Context, Any, Any]:
+    """
+    Return (context, node, executor): a node in a context of its own.
+
+    Its own rclpy context (no signal handlers), so a viewer inside an application never
+    touches the application's own ROS state.
+    """
+    context = Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(name, namespace=namespace, context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    return context, node, executor
+
+
 class MonitorView:
     """
     A client of a running simulator and monitor: their outputs as plain Python values.
@@ -66,13 +85,8 @@ class MonitorView:
     def __init__(self, namespace: str, on_fault, on_frame, on_alarm, on_diagnostics):
         self.ns = '/' + namespace.strip('/')
         self._prefix = f'{self.ns}/monitor: '
-        self.context = Context()
-        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node('demo_view', namespace=self.ns, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.context, self.node, self.executor = private_node('demo_view', self.ns)
+        latched = LATCHED
         deep = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
         n = self.node
         n.create_subscription(Float64MultiArray, 'fault_state',
