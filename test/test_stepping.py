@@ -535,9 +535,14 @@ def test_a_mesh_that_deflects_more_than_a_module_is_refused_with_the_parameter_n
     """
     from gear_vib_sim.physics.cost import static_deflection_m
     values = resolve(SOFT_OVERDAMPED_MESH)
-    delta, k_min = static_deflection_m(GearDynamics(values))
-    by_hand = values['load_torque_nm'] / GearDynamics(values).rb2 / k_min
-    assert delta == pytest.approx(by_hand) and delta > 100 * values['module_m']
+    dyn = GearDynamics(values)
+    delta, k_min = static_deflection_m(dyn)
+    # the lowest stiffness from the pair curves evaluated directly (not the splines the
+    # dynamics use), the deflection by hand from it
+    k_curve = float(dyn.mesh.curve(64).total.min())
+    assert k_min == pytest.approx(k_curve, rel=1e-5)
+    assert delta == pytest.approx(values['load_torque_nm'] / dyn.rb2 / k_curve, rel=1e-5)
+    assert delta > 100 * values['module_m']
     with pytest.raises(ParameterError, match='deflect') as err:
         check_buildable(values, {'youngs_modulus_pa', 'pinion_speed_rpm'})
     assert err.value.name == 'youngs_modulus_pa'
