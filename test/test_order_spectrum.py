@@ -116,3 +116,12 @@ def test_a_varying_speed_is_refused():
         tsa_chirp_z(np.sin(30 * angle), angle)
     with pytest.raises(ValueError):
         tsa_chirp_z(np.zeros(100), np.linspace(0, 1, 100))
+
+
+@pytest.mark.parametrize('n', [1, 5, 17, 35, 36, 1000, 8191])
+def test_the_polyphase_upsampling_is_scipys_resample_poly(n):
+    """Every phase, the centre tap's scaled copy included, as scipy's upfirdn computes it."""
+    from scipy.signal import resample_poly
+    x = np.random.default_rng(n).standard_normal(n)
+    ref = resample_poly(x, 4, 1, window=ind.anti_imaging_fir())
+    np.testing.assert_allclose(ind.upsample_band_limited(x), ref, rtol=0, atol=1e-13)

@@ -55,7 +55,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 from scipy.interpolate import CubicSpline
-from scipy.signal import firwin, get_window, kaiserord, resample_poly
+from scipy.signal import firwin, get_window, kaiserord
 from scipy.signal.windows import general_cosine
 
 __all__ = [
@@ -63,7 +63,8 @@ __all__ = [
     'HFT90D', 'window', 'LineAmplitudes', 'line_amplitudes', 'sideband_frequencies',
     'sideband_orders',
     'TSA', 'TSA_ANGLES', 'TSA_METHODS', 'anti_imaging_fir', 'band_limited_margin',
-    'interpolate_band_limited', 'angle_from_pulses', 'resample_revolutions', 'tsa_from_angle',
+    'interpolate_band_limited', 'upsample_band_limited', 'angle_from_pulses',
+    'resample_revolutions', 'tsa_from_angle',
     'tsa_from_pulses', 'RollingTSA', 'order_amplitudes',
     'TSAComponents', 'decompose_tsa', 'DEGENERATE_RATIO', 'degenerate', 'TSAIndicators',
     'tsa_indicators',
@@ -395,6 +396,50 @@ def anti_imaging_fir(up: int = _UP, atten_db: float = _FIR_ATTEN_DB,
     return h
 
 
+@functools.lru_cache(maxsize=4)
+def _phases(up: int = _UP) -> tuple[tuple[int, float | FloatArray], ...]:
+    """
+    Return the polyphase parts of ``up * anti_imaging_fir(up)``: per output phase, its taps.
+
+    A phase with a single tap that is not negligible (the phase through the centre tap: the
+    cut-off at the input Nyquist frequency puts the windowed sinc's zeros on its other
+    taps) is given as ``(offset, gain)``, a scaled and shifted copy of the input.
+    """
+    h = up * anti_imaging_fir(up)
+    out = []
+    for j in range(up):
+        hj = np.array(h[j::up])
+        big = np.flatnonzero(np.abs(hj) > 1e-12 * np.abs(hj).max())
+        out.append((int(big[0]), float(hj[big[0]])) if big.size == 1 else (-1, hj))
+    return tuple(out)
+
+
+def upsample_band_limited(x: ArrayLike, up: int = _UP) -> FloatArray:
+    """
+    Interpolate ``x`` by ``up`` with :func:`anti_imaging_fir`.
+
+    What ``scipy.signal.resample_poly(x, up, 1, window=anti_imaging_fir(up))`` returns (to
+    rounding), computed per output phase (``np.convolve`` of the input with that phase's
+    taps, Crochiere & Rabiner 1983), the centre tap's phase as a scaled copy: 2-2.5 times
+    faster than :func:`scipy.signal.upfirdn` here (``python bench/bench_tsa.py``).
+    """
+    xs = np.asarray(x, dtype=float)
+    n = xs.size
+    y = np.empty(up * n)
+    half = (anti_imaging_fir(up).size // 2) // up      # input samples of delay per side
+    for j, (offset, taps) in enumerate(_phases(up)):
+        if offset >= 0:
+            shift = half - offset          # y[up i + j] = gain * x[i + shift]
+            seg = np.zeros(n)
+            lo, hi = max(0, -shift), min(n, n - shift)
+            if hi > lo:
+                seg[lo:hi] = xs[lo + shift:hi + shift]
+            y[j::up] = taps * seg
+        else:
+            y[j::up] = np.convolve(xs, taps)[half:half + n]
+    return y
+
+
 def band_limited_margin() -> int:
     """Input samples needed beyond both ends of the positions of interpolate_band_limited."""
     return (anti_imaging_fir().size // 2) // _UP + 8
@@ -404,7 +449,7 @@ def interpolate_band_limited(x: ArrayLike, pos: ArrayLike) -> FloatArray:
     """
     Band-limited value of a sampled signal at fractional sample positions ``pos``.
 
-    Upsampling by 4 with :func:`anti_imaging_fir` (:func:`scipy.signal.resample_poly`, a
+    Upsampling by 4 with :func:`anti_imaging_fir` (:func:`upsample_band_limited`, a
     polyphase FIR: flat to 0.4 fs, images of everything below 0.4 fs 100 dB down), then the
     interpolating cubic spline of the upsampled sequence (its images, near multiples of
     4 fs, are at most ``((0.1 / 0.9) ** 4)``, -76 dB, of the content at 0.4 fs and far less
@@ -417,7 +462,7 @@ def interpolate_band_limited(x: ArrayLike, pos: ArrayLike) -> FloatArray:
     m = band_limited_margin() - 8
     if p.size and (p.min() < m or p.max() > xs.size - 1 - m):
         raise ValueError(f'positions must lie {m} samples inside the signal')
-    y = resample_poly(xs, _UP, 1, window=anti_imaging_fir())
+    y = upsample_band_limited(xs)
     coef = ndimage.spline_filter1d(y, order=3, mode='mirror')
     return _bspline3(coef, np.clip(p * _UP, 1.0, y.size - 3.0))
 
@@ -478,7 +523,7 @@ def _revolution_positions(a: FloatArray, r_first: int, r_end: int, points: int,
     n = aa.size
     slope = (aa[-1] - aa[0]) / (n - 1)
     dev = aa - (aa[0] + slope * np.arange(n))
-    up = resample_poly(dev, _UP, 1, window=anti_imaging_fir())
+    up = upsample_band_limited(dev)
     grid = np.arange(up.size, dtype=float) / _UP
     au = up + aa[0] + slope * grid
     k = (m - 8) * _UP           # the filter's edge transients (zero padding) left out
