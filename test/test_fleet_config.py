@@ -281,3 +281,24 @@ def test_the_launch_file_starts_the_processes_gear_vib_fleet_starts(monkeypatch)
     bad = ROOT / 'launch' / 'no_such_fleet.yaml'
     with pytest.raises(OSError):
         fn({'fleet': str(bad), 'processes': '0'})
+
+
+def test_a_part_waits_for_the_others_and_gives_up_after_its_limit(tmp_path):
+    """StartBarrier: all ready at once -> go; one part missing -> False after wait_s."""
+    import threading
+    from gear_vib_sim.ros.fleet import StartBarrier
+    stop = threading.Event()
+    (tmp_path / 'ready.1').touch()                       # the other part is ready
+    t0 = time.monotonic()
+    assert StartBarrier(tmp_path, 0, 2, wait_s=5.0).wait(stop)
+    assert time.monotonic() - t0 < 1.0
+    lone = tmp_path / 'lone'
+    t0 = time.monotonic()
+    assert not StartBarrier(lone, 0, 3, wait_s=0.3).wait(stop)   # parts 1 and 2 never come
+    assert 0.3 <= time.monotonic() - t0 < 2.0
+    assert (lone / 'ready.0').exists()                   # it told the others it was ready
+    late = tmp_path / 'late'
+    threading.Timer(0.3, lambda: (late / 'ready.1').touch()).start()
+    t0 = time.monotonic()
+    assert StartBarrier(late, 0, 2, wait_s=5.0).wait(stop)      # part 1 comes later
+    assert 0.3 <= time.monotonic() - t0 < 2.0

@@ -294,18 +294,20 @@ class StartBarrier:
     Each process builds its nodes (a model build is CPU work of seconds), then marks
     itself ready in the shared directory and waits until every part has: so no process
     publishes while another still builds beside it, and every stream of the fleet starts
-    at the same instant.  A part that never comes (it failed) is waited for
-    ``START_WAIT_S`` at most.
+    at the same instant.  A part that never comes (it failed) is waited for ``wait_s``
+    at most (``START_WAIT_S``).
     """
 
-    def __init__(self, directory: str | os.PathLike, index: int, count: int) -> None:
+    def __init__(self, directory: str | os.PathLike, index: int, count: int,
+                 wait_s: float = START_WAIT_S) -> None:
         self.directory, self.index, self.count = Path(directory), index, count
+        self.wait_s = float(wait_s)
 
     def wait(self, stop: threading.Event) -> bool:
         """Mark this part ready and wait for the others; False if some never came."""
         self.directory.mkdir(parents=True, exist_ok=True)
         (self.directory / f'ready.{self.index}').touch()
-        end = time.monotonic() + START_WAIT_S
+        end = time.monotonic() + self.wait_s
         while not stop.is_set():
             if all((self.directory / f'ready.{i}').exists() for i in range(self.count)):
                 return True
@@ -336,7 +338,7 @@ def run(gearboxes: Sequence[Gearbox], args: list[str] | None = None,
         fleet.add(gearboxes, nodes)
         if barrier is not None and not barrier.wait(fleet._stop):
             print(f'fleet: part {barrier.index}/{barrier.count}: not every part was ready '
-                  f'after {START_WAIT_S:g} s; starting anyway', file=sys.stderr, flush=True)
+                  f'after {barrier.wait_s:g} s; starting anyway', file=sys.stderr, flush=True)
         fleet.spin()
 
     def cleanup() -> None:
