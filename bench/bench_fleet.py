@@ -42,7 +42,10 @@ For each run:
    from the stamp of the first cracked sample (the ``time_s`` of the simulator's
    ``fault_state`` that announces it) to the receipt of the monitor's FM4 alarm (FM4 with
    absolute limits, no hold time).  Limit as the monitor bench's: one window (10
-   revolutions at 2000 rpm) plus one message;
+   revolutions at 2000 rpm) plus one message.  Split as the monitor bench splits it: the
+   window part (first cracked sample to the end of the window whose update raised the
+   alarm, the alarm's ``time (s)``; the indicator's own, whatever the load) and the
+   processing part (from that end to the receipt: what the fleet adds);
 5. **lateness**: each simulator's own record, logged when it stops (``timing: ...``):
    median of the medians, largest 99th percentile and maximum, messages later than one
    period;
@@ -229,6 +232,7 @@ class Listener:
         self.input: dict[str, dict[str, str]] = {}
         self.input_at: dict[str, float] = {}
         self.alarm_at: dict[str, float] = {}
+        self.alarm_end: dict[str, float] = {}     # sample time of the raising window's end
         self.crack_at: dict[str, float] = {}
         prefixes = {f'{ns}/monitor: input': ns for ns in namespaces}
 
@@ -244,6 +248,8 @@ class Listener:
                 if m.name.endswith(': fm4') and m.level[0] in (1, 2) and ns not in \
                         self.alarm_at:
                     self.alarm_at[ns] = node.get_clock().now().nanoseconds * 1e-9
+                    values = {kv.key: kv.value for kv in m.values}
+                    self.alarm_end[ns] = float(values.get('time (s)', 'nan'))
             node.create_subscription(DiagnosticStatus, f'{ns}/alarm', alarm, RELIABLE)
 
             def fault(m: Float64MultiArray, ns=ns) -> None:
@@ -336,7 +342,13 @@ def trial(mode: str, n: int, args, log_root: Path, processes: int = 0) -> dict:
         spin_until(executor, lambda: all(ns in listen.alarm_at for ns in sent), 20.0)
         lat = [listen.alarm_at[ns] - listen.crack_at[ns] for ns in sent
                if ns in listen.alarm_at and ns in listen.crack_at]
-        out.update(cracked=len(cracked), alarms=len(lat), latency=lat)
+        # split as bench_monitor.py does: the window part (first cracked sample to the end
+        # of the window whose update raised the alarm: the indicator's, whatever the load)
+        # and the processing part (that end to the alarm's receipt: the fleet's)
+        split = [(listen.alarm_end[ns] - listen.crack_at[ns],
+                  listen.alarm_at[ns] - listen.alarm_end[ns]) for ns in sent
+                 if ns in listen.alarm_at and ns in listen.crack_at]
+        out.update(cracked=len(cracked), alarms=len(lat), latency=lat, split=split)
     finally:
         out['stop_s'] = run.stop()
         node.destroy_node()
@@ -354,6 +366,11 @@ def holds(r: dict) -> bool:
             and r['alarms'] == r['cracked'] and max(r['latency']) <= LATENCY_LIMIT_S)
 
 
+def _ms(values) -> str:
+    v = list(values) or [float('nan')]
+    return f'{1e3 * statistics.median(v):.0f} / {1e3 * max(v):.0f} ms'
+
+
 def report(r: dict) -> None:
     head = f'{r["mode"]:8s} N={r["n"]:3d}'
     if r.get('failed'):
@@ -369,7 +386,9 @@ def report(r: dict) -> None:
           f'({r["cpu_cores"]:.2f} cores, {r["processes"]} processes); lost samples '
           f'{r["lost"]}, messages received {r["received"]} of {r["expected"]:.0f}; alarm '
           f'latency median {1e3 * statistics.median(lat):.0f} ms, max {1e3 * max(lat):.0f} ms '
-          f'({r["alarms"]} of {r["cracked"]}, limit {1e3 * LATENCY_LIMIT_S:.0f} ms); '
+          f'({r["alarms"]} of {r["cracked"]}, limit {1e3 * LATENCY_LIMIT_S:.0f} ms; window '
+          f'part {_ms(w for w, _ in r["split"])}, processing part '
+          f'{_ms(p for _, p in r["split"])}); '
           f'publish lateness median {statistics.median([x[0] for x in t]) if t else 0:.2f} '
           f'ms, p99 up to {max([x[1] for x in t], default=0):.1f} ms, max '
           f'{max([x[2] for x in t], default=0):.1f} ms, later than 20 ms: {over} of {msgs}; '
