@@ -20,6 +20,7 @@ References are solve_ivp DOP853 (rtol 1e-10) on the same equations
 paths apply, and closed forms of the speed profile.
 """
 import math
+import time
 import tracemalloc
 
 from gear_vib_sim.physics import GearDynamics, ParameterError, Simulator
@@ -559,10 +560,6 @@ def test_a_mesh_that_deflects_more_than_a_module_is_refused_with_the_parameter_n
     assert err.value.name == 'load_torque_nm'
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason='stepping misrepresents a hugely overdamped mesh mode (the '
-                          'interpolated step propagators are suspected; such a set is '
-                          'refused by check_deflection, so no user reaches it)')
 def test_a_soft_overdamped_mesh_transmits_the_load():
     """
     The mean mesh force over 2 ms is the quasi-static one (the load through the mesh).
@@ -579,6 +576,54 @@ def test_a_soft_overdamped_mesh_transmits_the_load():
     n = int(0.002 * FS) * model.substeps
     z, phi, terms = model.integrate(z0, 0.0, n, SpeedProfile.constant(
         SOFT_OVERDAMPED_MESH['pinion_speed_rpm']))
+    force = model.outputs(z, phi, terms)[0]
+    quasi_static = dyn.load / (dyn.rb2 - dyn.mu * terms[:, 3])
+    assert np.mean(force) == pytest.approx(np.mean(quasi_static), rel=0.05)
+
+
+def test_a_soft_overdamped_mesh_step_propagator_matches_a_fine_product():
+    """
+    The tabulated step propagator where the Magnus series does not converge.
+
+    Light shafts under mesh damping make ``h ||A||`` about 1e5: the fourth-order Magnus
+    exponent's commutator term would dominate it.  The table node must match the product
+    of 400 exact exponentials of the system frozen at sub-step mid-angles (scipy expm).
+    """
+    import scipy.linalg
+    dyn = GearDynamics(SOFT_OVERDAMPED_MESH)
+    w = SOFT_OVERDAMPED_MESH['pinion_speed_rpm'] * math.pi / 30
+    model = SteppingModel(dyn, ['mesh_force'], FS, 0.0, omega_max=w)
+    assert model.h * np.max(np.abs(np.linalg.eigvals(model.system(np.zeros(1))[0]))) > 1e4
+    h, d = model.h, model._balance
+    pm = 0.37 * dyn.pair.mesh_period_angle
+    ref = np.eye(NX + 2)
+    for i in range(400):
+        p = pm - 0.5 * w * h + (i + 0.5) * w * h / 400
+        ref = scipy.linalg.expm(h / 400 * model.system(np.array([p]))[0]) @ ref
+    got = model._lookup(np.array([pm]), np.array([w]))[0]
+    err = np.abs((got - ref[:NX]) * d[:NX, None] / d[None, :])
+    assert err.max() < 1e-4 * np.abs(ref[:NX] * d[:NX, None] / d[None, :]).max()
+
+
+def test_an_accepted_soft_overdamped_mesh_is_stepped_within_real_time():
+    """
+    A set the build checks accept (the same light shafts at a load that deflects the
+    teeth far less than a module) is stepped at less than a core per simulated second,
+    and its mesh carries the load (the quasi-static mean force within 5 %).
+    """
+    values = resolve(dict(SOFT_OVERDAMPED_MESH, load_torque_nm=10.0))
+    check_buildable(values, {'load_torque_nm'})
+    dyn = GearDynamics(values)
+    rpm = values['pinion_speed_rpm']
+    model = SteppingModel(dyn, ['mesh_force'], FS, 0.0, omega_max=rpm * math.pi / 30)
+    profile = SpeedProfile.constant(rpm)
+    z0 = model.static_state(0.0)
+    model.integrate(z0, 0.0, 16, profile)          # the kernels loaded
+    secs = 0.02
+    cpu = time.process_time()
+    z, phi, terms = model.integrate(z0, 0.0, int(secs * FS) * model.substeps, profile)
+    cpu = time.process_time() - cpu
+    assert cpu < secs, f'{cpu / secs:.2f} CPU s per simulated s'
     force = model.outputs(z, phi, terms)[0]
     quasi_static = dyn.load / (dyn.rb2 - dyn.mu * terms[:, 3])
     assert np.mean(force) == pytest.approx(np.mean(quasi_static), rel=0.05)

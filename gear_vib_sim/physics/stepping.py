@@ -29,11 +29,16 @@ Scheme
   h is at most 1/12 of the period of the highest natural frequency (as the periodic
   model's grid), and at least 2 when the anti-alias filter is on; sample instants are step
   nodes.
-* Over a step the system matrix is frozen at the step's mid-angle: the propagator is
-  ``expm(h A14(phi_mid))``, where ``A14`` is the system matrix of ``z = [q, q', 1]``
+* The propagator of a step is the fourth-order Magnus one of ``A14`` (two Gauss points
+  and their commutator), where ``A14`` is the system matrix of ``z = [q, q', 1]``
   with a 14th column for the nominal angular acceleration alpha (the deviations from a
   nominal rotation that accelerates feel ``-alpha``; the drive's feed-forward adds the
-  inertial torque ``(Jp + Jg (Z1/Z2)^2) alpha``).  These propagators depend on the mesh
+  inertial torque ``(Jp + Jg (Z1/Z2)^2) alpha``).  Where ``h ||A14||`` (2-norm, state
+  scaled) reaches pi, the Magnus series no longer converges and the commutator term
+  dominates the exponent instead of correcting it (light shafts under mesh damping: a
+  mesh mode that decays 1e4-1e5 times faster than a step): the propagator is then the
+  commutator-free fourth-order product of two exponentials (Blanes & Moan), each the
+  exact propagator of a frozen, damped system.  These propagators depend on the mesh
   angle only, so they are tabulated once per model over one mesh period of healthy teeth
   plus the periods in which the cracked tooth is in contact (a few thousand 14 x 14
   exponentials), split at every tooth entry, exit and pitch-point crossing, and
@@ -222,6 +227,13 @@ class SteppingModel:
         lo = np.concatenate([b + lo for b in bases])
         hi = np.concatenate([b + hi for b in bases])
         self.omega_max = max(float(omega_max), 1e-3)
+        d = np.concatenate([self.dyn.scale, [1.0, 1.0]])
+        self._a_nodes = np.ascontiguousarray(self.system(phi) * d[:, None] / d[None, :])
+        # the Magnus series converges for h ||A|| < pi (any state scaling): beyond it the
+        # commutator term of the fourth-order Magnus propagator is no correction any more
+        self.magnus_norm = self.h * float(np.max(np.linalg.norm(self._a_nodes, 2,
+                                                                axis=(-2, -1))))
+        self.commutator_free = self.magnus_norm >= math.pi
         speeds = (0.0, 0.5 * self.omega_max, self.omega_max)
         e = [self._magnus(phi, w, self.h, lo, hi)[:, :NX, :] for w in speeds]
         w1, w2 = speeds[1], speeds[2]
@@ -235,7 +247,6 @@ class SteppingModel:
             self._expm(self.system(np.zeros(1), False), self.h)[0][:NX, :])
         self._build_cut_sides(bases)
         d = self._balance
-        self._a_nodes = np.ascontiguousarray(self.system(phi) * d[:, None] / d[None, :])
         self._a_free = np.ascontiguousarray(
             self.system(np.zeros(1), False)[0] * d[:, None] / d[None, :])
 
@@ -286,6 +297,12 @@ class SteppingModel:
         else:
             a1, a2 = self._continued(p1, lo, hi), self._continued(p2, lo, hi)
         hh = np.asarray(h, dtype=float)[..., None, None] * np.ones(a1.shape[:1])[:, None, None]
+        if self.commutator_free:
+            # fourth order without the commutator (Blanes & Moan): two exponentials of
+            # the system at weighted Gauss points, each the propagator of a frozen system
+            b1, b2 = 0.25 + math.sqrt(3) / 6, 0.25 - math.sqrt(3) / 6
+            return (self._expm(hh * (b2 * a1 + b1 * a2), 1.0)
+                    @ self._expm(hh * (b1 * a1 + b2 * a2), 1.0))
         om = 0.5 * hh * (a1 + a2) + (math.sqrt(3) / 12) * hh ** 2 * (a2 @ a1 - a1 @ a2)
         return self._expm(om, 1.0)
 
@@ -504,10 +521,18 @@ class SteppingModel:
         return (kind * (len(self._cuts) - 1) + piece) * 2 + end
 
     def _part(self, idx, tau, length, offset) -> np.ndarray:
-        """Return the balanced Magnus exponent of one part (see :meth:`_split_steps`)."""
+        """
+        Return the balanced Magnus exponent of one part (see :meth:`_split_steps`).
+
+        Without the commutator term where the Magnus series does not converge
+        (``commutator_free``): the exponential of the part's mid-angle system, second order
+        at these few steps, where the commutator term would dominate the exponent.
+        """
         tau = tau[:, None, None]
-        return (tau * (self._cut_a[idx] + offset[:, None, None] * self._cut_da[idx])
-                + (tau ** 2 * length[:, None, None] / 12.0) * self._cut_k[idx])
+        frozen = tau * (self._cut_a[idx] + offset[:, None, None] * self._cut_da[idx])
+        if self.commutator_free:
+            return frozen
+        return frozen + (tau ** 2 * length[:, None, None] / 12.0) * self._cut_k[idx]
 
     def _force_rows(self, terms: np.ndarray) -> np.ndarray:
         return self.dyn.mesh_force_row(terms)
