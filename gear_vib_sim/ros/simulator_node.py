@@ -145,6 +145,10 @@ class SimulatorNode(Node):
         self._end_refused: list[float] | None = None
         self._last_applied: tuple[dict, dict] | None = None   # (changes, values before)
         self._diverged_model = None        # the last model whose stepped motion diverged
+        # set-backs the producer thread asks for, carried out by the executor thread
+        # (see _run_set_backs); no build starts while one waits
+        self._set_backs: collections.deque = collections.deque()
+        self._rolling_back = False
         self._future: Future | None = None
         self._in_flight: dict[str, Any] = {}
         self._realign_of = None
@@ -262,7 +266,8 @@ class SimulatorNode(Node):
         return min(max(period, 0.002), 0.02)
 
     def _tick(self) -> None:
-        """Timer (executor thread): publish the computed messages that are due."""
+        """Timer (executor thread): set back what could not run, publish what is due."""
+        self._run_set_backs()
         with self._lock:
             due = self._pacer.due(time.monotonic())
         q = self._ready_q
@@ -411,7 +416,7 @@ class SimulatorNode(Node):
             self._next_growth = self._published_s() + self._values['crack_growth_step_s']
         if {'build_memory_mb', 'build_time_s'} & set(run):
             self._sim.set_budget(self._values['build_memory_mb'], self._values['build_time_s'])
-        if getattr(self, '_rolling_back', False):
+        if self._rolling_back:
             return                   # the values in use: nothing to build
         if model:  # prepared from the next tick on: changes set one by one coalesce
             with self._lock:
@@ -420,7 +425,7 @@ class SimulatorNode(Node):
 
     def _submit(self) -> None:
         with self._lock:
-            if self._future is not None:
+            if self._future is not None or self._set_backs:
                 return
             if self._pending:
                 self._in_flight, self._pending = self._pending, {}
@@ -499,20 +504,47 @@ class SimulatorNode(Node):
             if not self._stopping:
                 self.get_logger().error(f'could not build {changes}: {err}; parameters '
                                         f'set back to the values in use')
-                self._roll_back(changes)
+                self._ask_set_back(self._roll_back, changes)
         except Exception as err:  # noqa: BLE001 - the build failed twice: keep publishing
             if not self._stopping:
                 self.get_logger().error(f'could not build {changes}: {err!r}; parameters '
                                         f'set back to the values in use')
-                self._roll_back(changes)
+                self._ask_set_back(self._roll_back, changes)
         self._submit()
+
+    def _ask_set_back(self, fn, *args) -> None:
+        """
+        Have the executor thread call ``fn(*args)`` (a set-back of parameters) at its next tick.
+
+        rclpy's parameter store is not thread-safe: a set from the producer thread while the
+        executor thread answers a set_parameters request could interleave with it (the
+        request's change accepted during a set-back but never built, or parameter events
+        out of the store's order).  So every parameter set of the node's own runs on the
+        executor thread, where the requests are answered; until it has run, no build starts
+        (the changes accepted meanwhile stay pending, as a set-back expects).
+        """
+        with self._lock:
+            self._set_backs.append((fn, args))
+
+    def _run_set_backs(self) -> None:
+        """Carry out the set-backs the producer thread asked for (executor thread)."""
+        while True:
+            with self._lock:
+                if not self._set_backs:
+                    return
+                fn, args = self._set_backs[0]
+            try:
+                fn(*args)
+            finally:
+                with self._lock:
+                    self._set_backs.popleft()
 
     def _roll_back(self, changes: dict[str, Any]) -> None:
         """
         Set the parameters of a change that could not be built back to the values in use.
 
         Names set again since (pending) keep their newer values; the parameters and
-        fault_state then tell the model that runs.
+        fault_state then tell the model that runs.  Executor thread (:meth:`_ask_set_back`).
         """
         with self._lock:
             names = [k for k in changes if k not in self._pending]
@@ -578,14 +610,19 @@ class SimulatorNode(Node):
             self.get_logger().debug(f'{err}: restarted from the quasi-static state')
             return
         _, base = self._last_applied or ({}, {})
-        now = self._sim.params
+        self._ask_set_back(self._set_back_diverged, err, dict(base), self._sim.params,
+                           list(self._channels_out))
+
+    def _set_back_diverged(self, err: Exception, base: dict, now: dict,
+                           channels: list[str]) -> None:
+        """Set back the change of a model that diverged (executor thread, see _diverged)."""
         with self._lock:
             names = sorted(k for k in base if k in SPECS and base[k] != now[k]
-                           and k not in self._pending)
+                           and k not in self._pending and k not in self._in_flight)
         told = ', '.join(f'{k}={base[k]!r}' for k in names)
         self.get_logger().error(f'{err}: restarted from the quasi-static state' +
                                 (f'; set back to {told}' if names else ''))
-        back = self._as_parameters(names, base, self._channels_out)
+        back = self._as_parameters(names, base, channels)
         if back:
             res = self.set_parameters_atomically(back)
             if not res.successful:
