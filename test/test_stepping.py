@@ -20,7 +20,6 @@ References are solve_ivp DOP853 (rtol 1e-10) on the same equations
 paths apply, and closed forms of the speed profile.
 """
 import math
-import time
 import tracemalloc
 
 from gear_vib_sim.physics import GearDynamics, ParameterError, Simulator
@@ -605,11 +604,13 @@ def test_a_soft_overdamped_mesh_step_propagator_matches_a_fine_product():
     assert err.max() < 1e-4 * np.abs(ref[:NX] * d[:NX, None] / d[None, :]).max()
 
 
-def test_an_accepted_soft_overdamped_mesh_is_stepped_within_real_time():
+def test_an_accepted_soft_overdamped_mesh_carries_the_load():
     """
-    A set the build checks accept (the same light shafts at a load that deflects the
-    teeth far less than a module) is stepped at less than a core per simulated second,
-    and its mesh carries the load (the quasi-static mean force within 5 %).
+    A set the build checks accept, stepped: its mesh carries the load.
+
+    The same light shafts at a load that deflects the teeth far less than a module: the
+    mean mesh force over 20 ms is the quasi-static one within 5 %.  (How fast it is
+    stepped is measured by ``python bench/fuzz_stepping.py``, not here.)
     """
     values = resolve(dict(SOFT_OVERDAMPED_MESH, load_torque_nm=10.0))
     check_buildable(values, {'load_torque_nm'})
@@ -618,12 +619,7 @@ def test_an_accepted_soft_overdamped_mesh_is_stepped_within_real_time():
     model = SteppingModel(dyn, ['mesh_force'], FS, 0.0, omega_max=rpm * math.pi / 30)
     profile = SpeedProfile.constant(rpm)
     z0 = model.static_state(0.0)
-    model.integrate(z0, 0.0, 16, profile)          # the kernels loaded
-    secs = 0.02
-    cpu = time.process_time()
-    z, phi, terms = model.integrate(z0, 0.0, int(secs * FS) * model.substeps, profile)
-    cpu = time.process_time() - cpu
-    assert cpu < secs, f'{cpu / secs:.2f} CPU s per simulated s'
+    z, phi, terms = model.integrate(z0, 0.0, int(0.02 * FS) * model.substeps, profile)
     force = model.outputs(z, phi, terms)[0]
     quasi_static = dyn.load / (dyn.rb2 - dyn.mu * terms[:, 3])
     assert np.mean(force) == pytest.approx(np.mean(quasi_static), rel=0.05)
