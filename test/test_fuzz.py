@@ -216,7 +216,8 @@ def test_fuzzed_parameter_updates_never_break_the_node():
         for name in FAULT_FIELDS:
             assert last[name] == pytest.approx(float(told[name]), rel=1e-12), name
         n0 = len(vib)
-        assert probe.spin_until(lambda: len(vib) > n0 + 20, 20), 'the stream stopped'
+        assert probe.spin_until(lambda: len(vib) > n0 + 20, 20), \
+            ('the stream stopped', fields(faults[-1]), node.err()[-4000:])
         peak_rss = max(peak_rss, tree_rss_bytes(node.proc.pid))
     finally:
         probe.close()

@@ -623,3 +623,19 @@ def test_an_accepted_soft_overdamped_mesh_carries_the_load():
     force = model.outputs(z, phi, terms)[0]
     quasi_static = dyn.load / (dyn.rb2 - dyn.mu * terms[:, 3])
     assert np.mean(force) == pytest.approx(np.mean(quasi_static), rel=0.05)
+
+
+def test_a_stepped_motion_restarted_from_the_quasi_static_state_goes_on_with_its_profile():
+    """restart_stepping: the state is the quasi-static one, samples and profile go on."""
+    s = Simulator({'speed_profile': [0.0, 500.0, 2.0, 1500.0]}, channels=['pinion_y_disp'])
+    assert s.stepping
+    s.step(25600)
+    rpm, n = s.nominal_rpm, s.samples
+    s.state = s.state + 1e-5                     # knocked off its motion
+    assert s.restart_stepping()
+    assert s.samples == n and s.nominal_rpm == pytest.approx(rpm, rel=1e-12)
+    static = s.model.static_state(s._stream.nominal()[0])[:NX]
+    np.testing.assert_allclose(s.state, static, rtol=0, atol=1e-12)
+    after = s.step(25600)['pinion_y_disp']       # the ramp goes on, bounded
+    assert np.all(np.isfinite(after)) and s.nominal_rpm > rpm
+    assert not Simulator({}).restart_stepping()   # tabulated: nothing to restart

@@ -400,6 +400,21 @@ class Simulator:
         """Return True while the model is stepped in time (no tabulated revolution)."""
         return self._stream is not None
 
+    def restart_stepping(self) -> bool:
+        """
+        Start the stepped motion again from the quasi-static state at the next sample.
+
+        What a diverging stream does (:meth:`_step_stream`), asked for by the owner: the
+        speed profile goes on, the parameters stay.  False (nothing done) on the tabulated
+        path.
+        """
+        s = self._stream
+        if s is None:
+            return False
+        self._stream = SteppingStream(self._model, self._model.static_state(s.nominal()[0]),
+                                      self._n, s.profile)
+        return True
+
     @property
     def nominal_rpm(self) -> float:
         """

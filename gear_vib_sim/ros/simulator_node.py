@@ -86,6 +86,10 @@ MAX_MESSAGES_PER_TICK = 25        # computed per producer wake-up (then a switch
 MAX_AHEAD_MESSAGES = 50           # computed ahead at most, whatever produce_ahead_s says
 ACK_LIMIT = MAX_AHEAD_MESSAGES - 5    # reliable: most messages a reader may not have acked
 HELD_WARNING_S = 2.0              # reliable: warn when messages wait this long for a reader
+# a stepped motion that costs more than SLOW_FACTOR CPU seconds per wall second of its
+# stream, measured over SLOW_WINDOW_S CPU seconds, starts again from the quasi-static state
+SLOW_FACTOR = 3.0
+SLOW_WINDOW_S = 2.0
 
 
 class SimulatorNode(Node):
@@ -148,6 +152,7 @@ class SimulatorNode(Node):
         # set-backs the producer thread asks for, carried out by the executor thread
         # (see _run_set_backs); no build starts while one waits
         self._set_backs: collections.deque = collections.deque()
+        self._cost = [0.0, 0.0]      # CPU s and wall s of the stepped messages (_watch_cost)
         self._rolling_back = False
         self._future: Future | None = None
         self._in_flight: dict[str, Any] = {}
@@ -356,11 +361,13 @@ class SimulatorNode(Node):
         made = 0
         while self._produced + spm <= target and made < most:
             rpm = self._sim.nominal_rpm
+            cpu = time.thread_time()
             try:
                 block = self._sim.step(spm)
             except UnstableModel as err:     # the stepped motion left every physical bound
                 self._diverged(err)
                 return False
+            self._watch_cost(time.thread_time() - cpu, spm)
             names = list(ALWAYS) + self._channels_out
             stamp = self._stamp(self._produced)
             labels, rows = layout.encode(block, CHANNEL_UNITS, names, stamp)
@@ -477,6 +484,32 @@ class SimulatorNode(Node):
                 old, self._workers = self._workers, self._new_workers()
                 old.shutdown(wait=False, cancel_futures=True)
 
+    def _watch_cost(self, cpu_s: float, samples: int) -> None:
+        """
+        Restart a stepped motion that runs far slower than real time.
+
+        The cost estimate refuses the sets whose stepping would be too slow; a motion can
+        still become far costlier than estimated (light gears that lose contact and strike
+        again thousands of times a second, from the state a change carried over).  Over
+        ``SLOW_WINDOW_S`` of this thread's CPU time, a motion that took more than
+        ``SLOW_FACTOR`` times its messages' wall time starts again from the quasi-static
+        state (the parameters stay), so the stream goes on instead of falling ever further
+        behind.  CPU time, not wall time: a loaded machine triggers nothing.
+        """
+        if not self._sim.stepping:
+            self._cost = [0.0, 0.0]
+            return
+        c = self._cost
+        c[0] += cpu_s
+        c[1] += samples / self._sim.sample_rate / self._values['real_time_factor']
+        if c[0] < SLOW_WINDOW_S and c[1] < SLOW_WINDOW_S:
+            return
+        factor, self._cost = c[0] / c[1], [0.0, 0.0]
+        if factor > SLOW_FACTOR and self._sim.restart_stepping():
+            self.get_logger().warning(
+                f'the stepped motion cost {factor:.0f} CPU seconds per second of stream '
+                f'(limit {SLOW_FACTOR:g}): restarted from the quasi-static state')
+
     def _switch_if_prepared(self) -> None:
         future = self._future
         if future is None or not future.done():
@@ -493,6 +526,7 @@ class SimulatorNode(Node):
                 self._submit()
                 return
             self._sim.apply(prepared)
+            self._cost = [0.0, 0.0]
             self._last_applied = (dict(changes), dict(prepared.base))
             if '__channels__' in changes:
                 self._channels_out = list(changes['__channels__'])
