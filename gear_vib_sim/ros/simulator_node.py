@@ -86,6 +86,10 @@ MAX_MESSAGES_PER_TICK = 25        # computed per producer wake-up (then a switch
 MAX_AHEAD_MESSAGES = 50           # computed ahead at most, whatever produce_ahead_s says
 ACK_LIMIT = MAX_AHEAD_MESSAGES - 5    # reliable: most messages a reader may not have acked
 HELD_WARNING_S = 2.0              # reliable: warn when messages wait this long for a reader
+# a stepped motion that costs more than SLOW_FACTOR CPU seconds per wall second of its
+# stream, measured over SLOW_WINDOW_S CPU seconds, starts again from the quasi-static state
+SLOW_FACTOR = 3.0
+SLOW_WINDOW_S = 2.0
 
 
 class SimulatorNode(Node):
@@ -145,6 +149,11 @@ class SimulatorNode(Node):
         self._end_refused: list[float] | None = None
         self._last_applied: tuple[dict, dict] | None = None   # (changes, values before)
         self._diverged_model = None        # the last model whose stepped motion diverged
+        # set-backs the producer thread asks for, carried out by the executor thread
+        # (see _run_set_backs); no build starts while one waits
+        self._set_backs: collections.deque = collections.deque()
+        self._cost = [0.0, 0.0]      # CPU s and wall s of the stepped messages (_watch_cost)
+        self._rolling_back = False
         self._future: Future | None = None
         self._in_flight: dict[str, Any] = {}
         self._realign_of = None
@@ -262,7 +271,8 @@ class SimulatorNode(Node):
         return min(max(period, 0.002), 0.02)
 
     def _tick(self) -> None:
-        """Timer (executor thread): publish the computed messages that are due."""
+        """Timer (executor thread): set back what could not run, publish what is due."""
+        self._run_set_backs()
         with self._lock:
             due = self._pacer.due(time.monotonic())
         q = self._ready_q
@@ -351,11 +361,13 @@ class SimulatorNode(Node):
         made = 0
         while self._produced + spm <= target and made < most:
             rpm = self._sim.nominal_rpm
+            cpu = time.thread_time()
             try:
                 block = self._sim.step(spm)
             except UnstableModel as err:     # the stepped motion left every physical bound
                 self._diverged(err)
                 return False
+            self._watch_cost(time.thread_time() - cpu, spm)
             names = list(ALWAYS) + self._channels_out
             stamp = self._stamp(self._produced)
             labels, rows = layout.encode(block, CHANNEL_UNITS, names, stamp)
@@ -411,7 +423,7 @@ class SimulatorNode(Node):
             self._next_growth = self._published_s() + self._values['crack_growth_step_s']
         if {'build_memory_mb', 'build_time_s'} & set(run):
             self._sim.set_budget(self._values['build_memory_mb'], self._values['build_time_s'])
-        if getattr(self, '_rolling_back', False):
+        if self._rolling_back:
             return                   # the values in use: nothing to build
         if model:  # prepared from the next tick on: changes set one by one coalesce
             with self._lock:
@@ -420,7 +432,7 @@ class SimulatorNode(Node):
 
     def _submit(self) -> None:
         with self._lock:
-            if self._future is not None:
+            if self._future is not None or self._set_backs:
                 return
             if self._pending:
                 self._in_flight, self._pending = self._pending, {}
@@ -472,6 +484,32 @@ class SimulatorNode(Node):
                 old, self._workers = self._workers, self._new_workers()
                 old.shutdown(wait=False, cancel_futures=True)
 
+    def _watch_cost(self, cpu_s: float, samples: int) -> None:
+        """
+        Restart a stepped motion that runs far slower than real time.
+
+        The cost estimate refuses the sets whose stepping would be too slow; a motion can
+        still become far costlier than estimated (light gears that lose contact and strike
+        again thousands of times a second, from the state a change carried over).  Over
+        ``SLOW_WINDOW_S`` of this thread's CPU time, a motion that took more than
+        ``SLOW_FACTOR`` times its messages' wall time starts again from the quasi-static
+        state (the parameters stay), so the stream goes on instead of falling ever further
+        behind.  CPU time, not wall time: a loaded machine triggers nothing.
+        """
+        if not self._sim.stepping:
+            self._cost = [0.0, 0.0]
+            return
+        c = self._cost
+        c[0] += cpu_s
+        c[1] += samples / self._sim.sample_rate / self._values['real_time_factor']
+        if c[0] < SLOW_WINDOW_S and c[1] < SLOW_WINDOW_S:
+            return
+        factor, self._cost = c[0] / c[1], [0.0, 0.0]
+        if factor > SLOW_FACTOR and self._sim.restart_stepping():
+            self.get_logger().warning(
+                f'the stepped motion cost {factor:.0f} CPU seconds per second of stream '
+                f'(limit {SLOW_FACTOR:g}): restarted from the quasi-static state')
+
     def _switch_if_prepared(self) -> None:
         future = self._future
         if future is None or not future.done():
@@ -488,6 +526,7 @@ class SimulatorNode(Node):
                 self._submit()
                 return
             self._sim.apply(prepared)
+            self._cost = [0.0, 0.0]
             self._last_applied = (dict(changes), dict(prepared.base))
             if '__channels__' in changes:
                 self._channels_out = list(changes['__channels__'])
@@ -499,20 +538,47 @@ class SimulatorNode(Node):
             if not self._stopping:
                 self.get_logger().error(f'could not build {changes}: {err}; parameters '
                                         f'set back to the values in use')
-                self._roll_back(changes)
+                self._ask_set_back(self._roll_back, changes)
         except Exception as err:  # noqa: BLE001 - the build failed twice: keep publishing
             if not self._stopping:
                 self.get_logger().error(f'could not build {changes}: {err!r}; parameters '
                                         f'set back to the values in use')
-                self._roll_back(changes)
+                self._ask_set_back(self._roll_back, changes)
         self._submit()
+
+    def _ask_set_back(self, fn, *args) -> None:
+        """
+        Have the executor thread call ``fn(*args)`` (a set-back of parameters) at its next tick.
+
+        rclpy's parameter store is not thread-safe: a set from the producer thread while the
+        executor thread answers a set_parameters request could interleave with it (the
+        request's change accepted during a set-back but never built, or parameter events
+        out of the store's order).  So every parameter set of the node's own runs on the
+        executor thread, where the requests are answered; until it has run, no build starts
+        (the changes accepted meanwhile stay pending, as a set-back expects).
+        """
+        with self._lock:
+            self._set_backs.append((fn, args))
+
+    def _run_set_backs(self) -> None:
+        """Carry out the set-backs the producer thread asked for (executor thread)."""
+        while True:
+            with self._lock:
+                if not self._set_backs:
+                    return
+                fn, args = self._set_backs[0]
+            try:
+                fn(*args)
+            finally:
+                with self._lock:
+                    self._set_backs.popleft()
 
     def _roll_back(self, changes: dict[str, Any]) -> None:
         """
         Set the parameters of a change that could not be built back to the values in use.
 
         Names set again since (pending) keep their newer values; the parameters and
-        fault_state then tell the model that runs.
+        fault_state then tell the model that runs.  Executor thread (:meth:`_ask_set_back`).
         """
         with self._lock:
             names = [k for k in changes if k not in self._pending]
@@ -578,14 +644,19 @@ class SimulatorNode(Node):
             self.get_logger().debug(f'{err}: restarted from the quasi-static state')
             return
         _, base = self._last_applied or ({}, {})
-        now = self._sim.params
+        self._ask_set_back(self._set_back_diverged, err, dict(base), self._sim.params,
+                           list(self._channels_out))
+
+    def _set_back_diverged(self, err: Exception, base: dict, now: dict,
+                           channels: list[str]) -> None:
+        """Set back the change of a model that diverged (executor thread, see _diverged)."""
         with self._lock:
             names = sorted(k for k in base if k in SPECS and base[k] != now[k]
-                           and k not in self._pending)
+                           and k not in self._pending and k not in self._in_flight)
         told = ', '.join(f'{k}={base[k]!r}' for k in names)
         self.get_logger().error(f'{err}: restarted from the quasi-static state' +
                                 (f'; set back to {told}' if names else ''))
-        back = self._as_parameters(names, base, self._channels_out)
+        back = self._as_parameters(names, base, channels)
         if back:
             res = self.set_parameters_atomically(back)
             if not res.successful:
