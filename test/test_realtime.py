@@ -19,7 +19,7 @@ No drift, exact inverse, and the lateness record the simulator node reports.
 """
 import math
 
-from gear_vib_sim.signal_processing.realtime import arrival_delay_s, Lateness, Pacer
+from gear_vib_sim.signal_processing.realtime import arrival_delay_s, CostWindow, Lateness, Pacer
 import numpy as np
 import pytest
 
@@ -95,3 +95,22 @@ def test_arrival_delay_none_when_the_stream_is_late():
     assert arrival_delay_s(0.1, m, 1.6 * m) is None       # no message for 1.5 periods
     assert arrival_delay_s(0.1, 0.0, 0.0) is None
     assert arrival_delay_s(0.0, m, 0.019, 0.0) == 0.005  # due already: soon, not now
+
+
+def test_a_cost_window_reports_only_a_closed_window_above_its_limit():
+    """CostWindow: the ratio of a window closed by either sum, only when above the limit."""
+    w = CostWindow(limit=3.0, window_s=2.0)
+    # 2 CPU s for 1 s of stream: closed by the CPU sum at the 50th message, ratio 2
+    assert [w.add(0.04, 0.02) for _ in range(50)] == [None] * 50
+    assert w.cpu_s == 0.0 and w.stream_s == 0.0            # a new window started
+    # 2 CPU s for 0.5 s of stream: ratio 4, told when the 25th message closes it
+    got = [w.add(0.08, 0.02) for _ in range(25)]
+    assert got[:-1] == [None] * 24 and got[-1] == pytest.approx(4.0, rel=1e-12)
+    # a cheap stream closes its window by the stream sum (100 messages) and tells nothing
+    assert all(w.add(0.001, 0.02) is None for _ in range(100))
+    assert w.stream_s == 0.0
+    # a window dropped half-way (a new model) does not count what came before
+    for _ in range(20):
+        w.add(0.08, 0.02)
+    w.reset()
+    assert [w.add(0.08, 0.02) for _ in range(24)] == [None] * 24

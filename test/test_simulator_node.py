@@ -381,32 +381,3 @@ def test_every_sample_time_is_exact_over_an_hour_of_stream(probe):
     assert seen['got'] + seen['lost'] == seen['next'] - seen['first'] >= total
     # reliable QoS: a reader that falls behind slows the stream down, it loses nothing
     assert seen['lost'] == 0, seen
-
-
-def test_a_stepped_motion_far_slower_than_real_time_is_restarted_and_keeps_its_parameters():
-    """
-    The node's cost guard (SimulatorNode._watch_cost) on a real stepping Simulator.
-
-    The CPU times are given, so the rule is tested, not the machine: 2 CPU seconds for
-    1 s of stream (under the limit of 3) restart nothing; 2 CPU seconds for 0.5 s do.
-    """
-    from types import SimpleNamespace
-    from gear_vib_sim.physics.simulator import Simulator
-    from gear_vib_sim.ros import simulator_node as sn
-    sim = Simulator({'speed_profile': [0.0, 500.0, 2.0, 1500.0]}, channels=['pinion_y_disp'])
-    sim.step(5120)
-    warned = []
-    node = SimpleNamespace(_sim=sim, _cost=[0.0, 0.0], _values={'real_time_factor': 1.0},
-                           get_logger=lambda: SimpleNamespace(warning=warned.append))
-    kicked = sim.state + 1e-5
-    sim.state = kicked
-    spm = 1024                                     # 20 ms messages at 51.2 kHz
-    for _ in range(50):                            # 1 s of stream, 2 CPU s
-        sn.SimulatorNode._watch_cost(node, 0.04, spm)
-    np.testing.assert_array_equal(sim.state, kicked)
-    assert not warned
-    for _ in range(25):                            # 0.5 s of stream, 2 CPU s: 4x
-        sn.SimulatorNode._watch_cost(node, 0.08, spm)
-    assert len(warned) == 1 and 'restarted from the quasi-static state' in warned[0]
-    assert np.max(np.abs(sim.state - kicked)) > 5e-6
-    assert sim.params['speed_profile'] == [0.0, 500.0, 2.0, 1500.0]

@@ -636,6 +636,7 @@ def test_a_stepped_motion_restarted_from_the_quasi_static_state_goes_on_with_its
     assert s.samples == n and s.nominal_rpm == pytest.approx(rpm, rel=1e-12)
     static = s.model.static_state(s._stream.nominal()[0])[:NX]
     np.testing.assert_allclose(s.state, static, rtol=0, atol=1e-12)
+    assert np.all(s.state[NX // 2:] == 0.0)      # at rest relative to the nominal rotation
     after = s.step(25600)['pinion_y_disp']       # the ramp goes on, bounded
     assert np.all(np.isfinite(after)) and s.nominal_rpm > rpm
     assert not Simulator({}).restart_stepping()   # tabulated: nothing to restart

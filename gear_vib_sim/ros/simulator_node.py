@@ -75,7 +75,7 @@ from ..physics.validation import check_buildable, check_channels, check_consiste
 from ..signal_processing import stream as layout
 from ..signal_processing.fault_state import FAULT_STATE_FIELDS, fault_state_row
 from ..signal_processing.monitor_config import MONITOR_SPECS
-from ..signal_processing.realtime import Lateness, Pacer
+from ..signal_processing.realtime import CostWindow, Lateness, Pacer
 
 __all__ = ['SimulatorNode', 'main', 'FAULT_STATE_FIELDS']
 
@@ -152,7 +152,7 @@ class SimulatorNode(Node):
         # set-backs the producer thread asks for, carried out by the executor thread
         # (see _run_set_backs); no build starts while one waits
         self._set_backs: collections.deque = collections.deque()
-        self._cost = [0.0, 0.0]      # CPU s and wall s of the stepped messages (_watch_cost)
+        self._cost = CostWindow(SLOW_FACTOR, SLOW_WINDOW_S)   # of stepped messages
         self._rolling_back = False
         self._future: Future | None = None
         self._in_flight: dict[str, Any] = {}
@@ -497,15 +497,11 @@ class SimulatorNode(Node):
         behind.  CPU time, not wall time: a loaded machine triggers nothing.
         """
         if not self._sim.stepping:
-            self._cost = [0.0, 0.0]
+            self._cost.reset()
             return
-        c = self._cost
-        c[0] += cpu_s
-        c[1] += samples / self._sim.sample_rate / self._values['real_time_factor']
-        if c[0] < SLOW_WINDOW_S and c[1] < SLOW_WINDOW_S:
-            return
-        factor, self._cost = c[0] / c[1], [0.0, 0.0]
-        if factor > SLOW_FACTOR and self._sim.restart_stepping():
+        factor = self._cost.add(cpu_s, samples / self._sim.sample_rate
+                                / self._values['real_time_factor'])
+        if factor is not None and self._sim.restart_stepping():
             self.get_logger().warning(
                 f'the stepped motion cost {factor:.0f} CPU seconds per second of stream '
                 f'(limit {SLOW_FACTOR:g}): restarted from the quasi-static state')
@@ -526,7 +522,7 @@ class SimulatorNode(Node):
                 self._submit()
                 return
             self._sim.apply(prepared)
-            self._cost = [0.0, 0.0]
+            self._cost.reset()
             self._last_applied = (dict(changes), dict(prepared.base))
             if '__channels__' in changes:
                 self._channels_out = list(changes['__channels__'])

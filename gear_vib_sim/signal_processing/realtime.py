@@ -22,6 +22,7 @@ length (no drift: it is computed from the start, not accumulated), and changing 
 real-time factor keeps what was already produced.  :class:`Lateness` records how late
 each message went out against its due time.  :func:`arrival_delay_s` tells a consumer of
 such a stream when the message holding a sample it waits for will have arrived.
+:class:`CostWindow` tells when producing a stream costs far more CPU than real time.
 
 Pure module: no ROS import.
 """
@@ -31,7 +32,7 @@ from collections import deque
 from dataclasses import dataclass
 import math
 
-__all__ = ['Pacer', 'Lateness', 'arrival_delay_s']
+__all__ = ['Pacer', 'Lateness', 'CostWindow', 'arrival_delay_s']
 
 
 @dataclass
@@ -94,6 +95,37 @@ class Lateness:
         lo = int(math.floor(pos))
         hi = min(lo + 1, len(vals) - 1)
         return vals[lo] + (vals[hi] - vals[lo]) * (pos - lo)
+
+
+@dataclass
+class CostWindow:
+    """
+    CPU seconds spent per wall second of stream produced, over windows of ``window_s``.
+
+    :meth:`add` counts one message (the CPU it took, the wall time it stands for); when
+    either sum reaches ``window_s`` the window closes and starts again, and :meth:`add`
+    returns its ratio if that exceeds ``limit`` (else None).  :meth:`reset` drops the
+    window (a new model).
+    """
+
+    limit: float
+    window_s: float
+    cpu_s: float = 0.0
+    stream_s: float = 0.0
+
+    def add(self, cpu_s: float, stream_s: float) -> float | None:
+        """Count one message; return the closed window's ratio if above the limit."""
+        self.cpu_s += cpu_s
+        self.stream_s += stream_s
+        if self.cpu_s < self.window_s and self.stream_s < self.window_s:
+            return None
+        ratio = self.cpu_s / self.stream_s
+        self.reset()
+        return ratio if ratio > self.limit else None
+
+    def reset(self) -> None:
+        """Start an empty window."""
+        self.cpu_s = self.stream_s = 0.0
 
 
 def arrival_delay_s(ahead_s: float, message_s: float, age_s: float,
