@@ -404,8 +404,8 @@ class Simulator:
         """
         Start the stepped motion again from the quasi-static state at the next sample.
 
-        What a diverging stream does (:meth:`_step_stream`), asked for by the owner: the
-        speed profile goes on, the parameters stay.  False (nothing done) on the tabulated
+        What a diverging stream does (:meth:`_step_stream`), and what an owner can ask for:
+        the speed profile goes on, the parameters stay.  False (nothing done) on the tabulated
         path.
         """
         s = self._stream
@@ -457,9 +457,7 @@ class Simulator:
         try:
             data, phi, omega = self._stream.take(n)
         except UnstableModel:
-            s = self._stream
-            self._stream = SteppingStream(self._model, self._model.static_state(
-                s.nominal()[0]), self._n, s.profile)
+            self.restart_stepping()
             raise
         idx = np.arange(self._n, self._n + n)
         self._n += n
