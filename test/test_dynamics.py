@@ -24,7 +24,7 @@ healthy response at the same operating point, sample by sample.
 """
 import math
 
-from gear_vib_sim.physics.equations import CHANNEL_UNITS, CHANNELS, GearDynamics
+from gear_vib_sim.physics.equations import CHANNEL_UNITS, CHANNELS, GearDynamics, NX
 from gear_vib_sim.physics.params import ParameterError
 from gear_vib_sim.physics.propagation import PeriodicModel
 from gear_vib_sim.physics.reference import solve_reference
@@ -198,6 +198,50 @@ def test_noise_is_seeded_and_only_on_outputs():
     quiet = Simulator()
     quiet.step(100)
     assert np.allclose(sim.state, quiet.state, rtol=0, atol=1e-18)
+
+
+# -- the right-hand side that the reference integrates --------------------------------------
+@pytest.mark.parametrize('values', [{}, LARGEST, {'pinion_teeth': 23, 'gear_teeth': 31,
+                                                  'crack_length_m': 0.008, 'crack_depth_m': 8e-4,
+                                                  'cracked_tooth': 7}],
+                         ids=['healthy', 'largest-crack', '23-31-teeth'])
+def test_rhs_is_the_matrix_form_of_the_same_equations(values):
+    """
+    The right-hand side (plain floats, one angle) is A z of the system matrix (arrays).
+
+    Two paths to the mesh terms: :meth:`GearDynamics.mesh_terms_at` in rhs, which the
+    reference solver calls, and the array path :meth:`GearDynamics.mesh_terms` behind the
+    system matrix, which the propagation and stepping use.  They must agree at every kind
+    of angle: inside single and double contact, on the tooth entries and pitch-point
+    crossings and a hair either side, over several revolutions (the cracked tooth's slots)
+    and at negative angles; in contact and with the teeth apart.
+    """
+    dyn = GearDynamics(values)
+    dyn.drive_torque_ff = 1.7 * dyn.load                # any T0: rhs and A must carry it
+    rng = np.random.default_rng(5)
+    disc = dyn.discontinuities()
+    revs = np.arange(-2, 4)[:, None] * 2 * math.pi
+    edges = (disc[None, :] + revs).ravel()
+    phi = np.concatenate([rng.uniform(-4 * math.pi, 8 * math.pi, 400),
+                          edges, np.nextafter(edges, -np.inf), np.nextafter(edges, np.inf)])
+    terms = dyn.mesh_terms(phi)
+    assert np.ptp(terms[:, 0]) > 0.1 * terms[:, 0].mean(), 'no double/single contact span'
+    a = dyn.system_matrix(terms, drive_torque=dyn.drive_torque_ff)
+    apart = dyn.system_matrix(terms, contact=False, drive_torque=dyn.drive_torque_ff)
+    lifted = 0
+    for i, p in enumerate(phi):
+        got = np.array(dyn.mesh_terms_at(p))
+        assert np.allclose(got, terms[i], rtol=1e-12,
+                           atol=1e-12 * abs(terms[i, 0])), (p, got, terms[i])
+        # a state of deflection of either sign: in contact or with the teeth apart
+        x = rng.normal(size=NX) / dyn.scale * 3.0
+        z = np.append(x, 1.0)
+        n = terms[i, 0] * (dyn.g @ x[:6]) + dyn.cm * (dyn.g @ x[6:])
+        want = (a[i] if n > 0 else apart[i]) @ z
+        lifted += n <= 0
+        assert np.allclose(dyn.rhs(p, x), want[:NX], rtol=1e-11,
+                           atol=1e-11 * np.abs(want[:NX]).max()), p
+    assert 0.2 * len(phi) < lifted < 0.8 * len(phi), 'one contact state only'
 
 
 # -- accuracy against solve_ivp (DOP853, rtol 1e-10) ----------------------------------------

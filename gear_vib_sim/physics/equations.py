@@ -137,6 +137,8 @@ class GearDynamics:
         self.hx = np.array([1.0, 0.0, -1.0, 0.0, 0.0, 0.0])      # friction force (x)
         self.hp = np.array([0.0, 0.0, 0.0, 0.0, 1.0, 0.0])       # friction moment, pinion
         self.hg = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -1.0])      # friction moment, gear
+        self._mesh_rows = np.stack([self.h0, self.mu * self.hx, self.mu * self.hp,
+                                    self.mu * self.hg])
         # scaling for expm: ell metres of displacement, omega_ref for velocities
         self._ell = 1e-5
         self._wref = math.sqrt(max(kp / mp, kg / mg))
@@ -157,6 +159,21 @@ class GearDynamics:
         lw = np.where(s < self.s_pitch, 1.0, -1.0) * k / np.where(ktot > 0, ktot, 1.0)[..., None]
         return np.stack([ktot, lw.sum(-1), (lw * s).sum(-1),
                          (lw * (self.line_length - s)).sum(-1)], axis=-1)
+
+    def mesh_terms_at(self, phi: float) -> tuple[float, float, float, float]:
+        """
+        :meth:`mesh_terms` at one angle, in plain floats (see ``MeshStiffness.contacts_at``).
+
+        The same sums over the two pair slots as :meth:`mesh_terms`; used by :meth:`rhs`,
+        which the reference solver calls once per angle.
+        """
+        s0, s1, k0, k1 = self.mesh.contacts_at(phi)
+        ktot = k0 + k1
+        d = ktot if ktot > 0 else 1.0
+        w0 = (1.0 if s0 < self.s_pitch else -1.0) * k0 / d
+        w1 = (1.0 if s1 < self.s_pitch else -1.0) * k1 / d
+        return (ktot, w0 + w1, w0 * s0 + w1 * s1,
+                w0 * (self.line_length - s0) + w1 * (self.line_length - s1))
 
     def mesh_vector(self, terms) -> np.ndarray:
         """Generalised direction h of the mesh force N: rows of Eqs. 21b and 22b."""
@@ -221,13 +238,18 @@ class GearDynamics:
         at nominal pinion angle ``phi`` (any real) and state x (12,); ``alpha`` is the
         nominal pinion's angular acceleration (rad/s^2, :meth:`alpha_column`).
         """
-        terms = self.mesh_terms(phi)
+        k, lx, lp, lg = self.mesh_terms_at(phi)
         q, qd = x[:NQ], x[NQ:]
-        n = max(0.0, terms[0] * (self.g @ q) + self.cm * (self.g @ qd))
-        f = -self.stiffness_diag * q - self.damping_diag * qd + n * self.mesh_vector(terms)
+        n = max(0.0, k * (self.g @ q) + self.cm * (self.g @ qd))
+        # n * mesh_vector(terms): the rows h0, mu hx, mu hp, mu hg weighted by 1, Lx, Lp, Lg
+        f = -self.stiffness_diag * q - self.damping_diag * qd + n * (
+            np.array([1.0, lx, lp, lg]) @ self._mesh_rows)
         f[TP] += self.drive_torque_ff
         f[5] -= self.load
-        return np.concatenate([qd, f / self.mass]) + alpha * self.alpha_column()[:NX]
+        out = np.concatenate([qd, f / self.mass])
+        if alpha:
+            out += alpha * self.alpha_column()[:NX]
+        return out
 
     def alpha_column(self) -> np.ndarray:
         """

@@ -78,9 +78,16 @@ def solve_reference(dyn: GearDynamics, x0: np.ndarray, phase0: float, times: np.
     nfev = 0
     for ta, tb in zip(bounds[:-1], bounds[1:]):
         lo, hi = float(angle(ta)) + SIDE, float(angle(tb)) - SIDE
+        # inside a stretch the profile's acceleration is constant (its knots are bounds):
+        # the nominal angle is the quadratic from ta, in plain floats (one call per RHS)
+        phi_a, w_a = float(angle(ta)), float(dyn.omega if profile is None else
+                                             profile.omega(ta))
+        a_s = float(alpha(0.5 * (ta + tb)))
 
-        def fun(t, y, lo=lo, hi=hi):
-            return dyn.rhs(min(max(float(angle(t)), lo), hi), y, alpha(t))
+        def fun(t, y, lo=lo, hi=hi, ta=ta, phi_a=phi_a, w_a=w_a, a_s=a_s):
+            dt = t - ta
+            phi = phi_a + (w_a + 0.5 * a_s * dt) * dt
+            return dyn.rhs(min(max(phi, lo), hi), y, a_s)
 
         last = tb == bounds[-1]
         sel = (times >= ta) & ((times <= tb) if last else (times < tb))

@@ -37,6 +37,7 @@ Pure module: no ROS import.
 """
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass, field
 from functools import cached_property
 import math
@@ -447,6 +448,50 @@ class MeshStiffness:
         sc = np.clip(s, self.pair.s_start, self.pair.s_end)
         k = np.where(tooth == self.crack.tooth, cracked(sc), healthy(sc))
         return s, np.where(active, k, 0.0), active
+
+    def contacts_at(self, theta: float) -> tuple[float, float, float, float]:
+        """
+        (s0, s1, k0, k1) of the two pair slots at one pinion angle ``theta`` (rad).
+
+        :meth:`contacts` for a single angle, in plain floats: the same slots, clipping and
+        splines (their piecewise cubics evaluated here by Horner's rule), without numpy's
+        per-call overhead, for right-hand sides called once per angle (the reference
+        solver's, :meth:`.equations.GearDynamics.rhs`).  k1 is 0 outside double contact.
+        """
+        step, s_start, rb, pb, s_end, z = self._slot_constants
+        theta = float(theta)
+        n = math.floor(theta / step)
+        psi = theta - n * step
+        if psi >= step * (1 - 1e-12):     # theta a hair below a multiple of step
+            n, psi = n + 1, 0.0
+        s0 = s_start + rb * psi
+        s1 = s0 + pb
+        tooth = self.crack.tooth
+        k0 = self._pair_at(s0, n % z == tooth)
+        k1 = self._pair_at(s1, (n - 1) % z == tooth) if s1 <= s_end else 0.0
+        return s0, s1, k0, k1
+
+    @cached_property
+    def _slot_constants(self) -> tuple[float, float, float, float, float, int]:
+        """Return what :meth:`contacts_at` needs of the pair, computed once."""
+        pr = self.pair
+        return (pr.mesh_period_angle, pr.s_start, pr.pinion.base_radius, pr.base_pitch,
+                pr.s_end, pr.pinion.teeth)
+
+    def _pair_at(self, s: float, cracked: bool) -> float:
+        """Evaluate a pair curve's spline (:attr:`_tables`) at one position, clipped."""
+        x, c = self._spline_pieces[1 if cracked else 0]
+        s = min(max(s, x[0]), x[-1])
+        i = min(max(bisect.bisect_right(x, s) - 1, 0), len(x) - 2)
+        d = s - x[i]
+        c3, c2, c1, c0 = c[i]
+        return ((c3 * d + c2) * d + c1) * d + c0
+
+    @cached_property
+    def _spline_pieces(self) -> tuple[tuple[list[float], list[tuple[float, ...]]], ...]:
+        """Return the breakpoints and piece coefficients (highest power first) of the splines."""
+        return tuple((sp.x.tolist(), [tuple(col) for col in sp.c.T.tolist()])
+                     for sp in self._tables)
 
     def curve(self, points_per_mesh: int = 64) -> MeshCurve:
         """
