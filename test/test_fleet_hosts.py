@@ -136,8 +136,9 @@ class Part:
         return code, time.monotonic() - start
 
 
-# run inside the monitors' namespace: the statuses on /diagnostics for a few seconds, as
-# JSON {status name: [level, {key: value}]} (the last of each)
+# run inside the monitors' namespace: the statuses on /diagnostics, as JSON {status name:
+# [level, {key: value}]} (the last of each), from when every name asked for has been heard
+# (a new participant's discovery takes a few seconds) for 3 s more; at most argv[1] s
 PROBE = """
 import json, sys, time
 import rclpy
@@ -152,16 +153,19 @@ def cb(m):
 node.create_subscription(DiagnosticArray, '/diagnostics', cb,
                          QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
 end = time.monotonic() + float(sys.argv[1])
+want = set(sys.argv[2:])
 while time.monotonic() < end:
     rclpy.spin_once(node, timeout_sec=0.1)
+    if want <= set(last):
+        end, want = min(end, time.monotonic() + 3.0), set()
 print(json.dumps(last))
 """
 
 
-def _statuses(ns: str, env: dict, seconds: float = 3.0) -> dict:
+def _statuses(ns: str, env: dict, names: list[str], limit_s: float = 30.0) -> dict:
     out = subprocess.run(['ip', 'netns', 'exec', ns, sys.executable, '-c', PROBE,
-                          str(seconds)], capture_output=True, text=True, env=env,
-                         timeout=60, cwd=ROOT)
+                          str(limit_s), *names], capture_output=True, text=True, env=env,
+                         timeout=limit_s + 30, cwd=ROOT)
     assert out.returncode == 0, out.stderr[-2000:]
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -200,7 +204,8 @@ def test_monitors_in_one_namespace_watch_simulators_in_another(namespaces, disco
         assert ok, (sims.text()[-2000:], mons.text()[-3000:])
         tx_heard = _tx_bytes(sim_ns, sim_if)
         # both monitors hear their own stream, and only the cracked one alarms
-        st = _statuses(mon_ns, env)
+        st = _statuses(mon_ns, env, [f'/{name}/monitor: {check}' for name in
+                                     ('healthy', 'cracked') for check in ('input', 'fm4')])
         tx_end = _tx_bytes(sim_ns, sim_if)
         rate = (tx_end - tx_heard) / (time.monotonic() - t_heard)
         for name in ('healthy', 'cracked'):
