@@ -276,13 +276,14 @@ def test_colcon_build_and_ros2_run_lookup(probe):
         finally:
             code, _, err = node.stop()
         assert code == 0, err
-        # colcon test runs the package's pytest suite (here the linters and the package
-        # rules only: the whole suite is what this run is part of) and records the result
+        # colcon test runs the package's pytest suite (here the copyright check and the
+        # package rules only: the whole suite, linters included, is what this run is part
+        # of) and records the result
         base = [colcon, '--log-base', f'{tmp}/log']
         test = subprocess.run(
             [*base, 'test', '--base-paths', str(ROOT), '--build-base', f'{tmp}/build',
-             '--install-base', f'{tmp}/install', '--pytest-args', 'test/test_flake8.py',
-             'test/test_pep257.py', 'test/test_copyright.py', 'test/test_package.py'],
+             '--install-base', f'{tmp}/install', '--pytest-args', 'test/test_copyright.py',
+             'test/test_package.py'],
             capture_output=True, text=True, timeout=300, cwd=tmp)
         assert test.returncode == 0, test.stdout[-3000:] + test.stderr[-3000:]
         result = subprocess.run([*base, 'test-result', '--test-result-base', f'{tmp}/build',
