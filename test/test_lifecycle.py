@@ -13,6 +13,7 @@
 # limitations under the License.
 
 """How the nodes end: Ctrl-C (SIGINT) and SIGTERM, each node in its own process."""
+import re
 import signal
 import time
 
@@ -36,7 +37,8 @@ def test_a_signal_ends_the_node_cleanly_and_its_last_logs_reach_rosout(module, s
     simulator's timing record) are published, not refused by a shut-down context.
     """
     ns = f'/t_end_{module[:3]}_{sig.name.lower()}'
-    node = NodeProcess(module, '-r', f'__ns:={ns}')
+    logger = f'{ns[1:]}.{module.split("_")[0]}'           # the node's own logger only
+    node = NodeProcess(module, '-r', f'__ns:={ns}', '--log-level', f'{logger}:=debug')
     probe = Probe('end_probe')
     try:
         if module == 'simulator_node':
@@ -57,3 +59,7 @@ def test_a_signal_ends_the_node_cleanly_and_its_last_logs_reach_rosout(module, s
     assert took < 2.0, f'{took:.2f} s to stop'
     if module == 'simulator_node':
         assert 'timing: ' in err, err[-2000:]
+    # before it spins, the node left its start-up objects out of the collector's walks
+    # (freeze_startup_objects): tens of thousands of them
+    frozen = re.search(r'(\d+) start-up objects left out of the cyclic garbage collector', err)
+    assert frozen and int(frozen[1]) > 20000, err[-2000:]

@@ -558,3 +558,36 @@ def test_freed_memory_is_kept_for_the_next_update():
                              capture_output=True, text=True, timeout=60)
         faults[mode] = int(out.stdout.split()[-1])
     assert faults['default'] > 10000 and faults['keep'] < 100, faults
+
+
+_FROZEN = """
+import gc
+from gear_vib_sim.ros.process import freeze_startup_objects
+import gear_vib_sim.ros.simulator_node
+from gear_vib_sim.physics import Simulator
+sim = Simulator({}, ['pinion_y_accel'])     # a node's start-up: imports, rclpy, a model
+before = len(gc.get_objects())
+frozen = freeze_startup_objects()
+walked = len(gc.get_objects())               # what a full collection still walks
+sim.apply(sim.prepare({'load_torque_nm': 50.0}))
+import weakref
+old = weakref.ref(sim.model)
+sim.apply(sim.prepare({'load_torque_nm': 40.0}))
+print(before, frozen, walked, old() is None)
+"""
+
+
+def test_start_up_objects_are_left_out_of_the_collector():
+    """
+    freeze_startup_objects(): a full collection no longer walks the start-up objects.
+
+    In a process of its own: after it, the collector tracks none of the tens of thousands
+    of objects alive at start-up, and a model replaced later is still freed.
+    """
+    import subprocess
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, '-c', _FROZEN], cwd=root, check=True,
+                         capture_output=True, text=True, timeout=120)
+    before, frozen, walked, freed = out.stdout.split()
+    assert int(before) > 20000 and int(frozen) >= 0.9 * int(before), out.stdout
+    assert int(walked) < 100 and freed == 'True', out.stdout

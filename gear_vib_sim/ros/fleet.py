@@ -63,7 +63,7 @@ from .fleet_config import FleetError, Gearbox, load_fleet, parse_part
 from .monitor_node import (ARRIVAL_SLACK_S, MonitorNode, serve, SERVE_PERIOD_S,
                            WAKE_PERIOD_S)
 from .node_main import _interrupt, run_ros
-from .process import keep_freed_memory, pin_blas_threads
+from .process import freeze_startup_objects, keep_freed_memory, pin_blas_threads
 from .simulator_node import _worker_init, _worker_ready, SimulatorNode
 from ..physics.params import ParameterError
 from ..signal_processing.realtime import arrival_delay_s
@@ -336,6 +336,7 @@ def run(gearboxes: Sequence[Gearbox], args: list[str] | None = None,
         nonlocal fleet
         fleet = FleetProcess()
         fleet.add(gearboxes, nodes)
+        freeze_startup_objects()
         if barrier is not None and not barrier.wait(fleet._stop):
             print(f'fleet: part {barrier.index}/{barrier.count}: not every part was ready '
                   f'after {barrier.wait_s:g} s; starting anyway', file=sys.stderr, flush=True)

@@ -36,6 +36,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from .process import freeze_startup_objects
 from ..physics.params import ParameterError
 
 __all__ = ['run_node']
@@ -96,6 +97,9 @@ def run_node(label: str, make_node: Callable[[], Node], args: list[str] | None =
         made.append(make_node())
         executor = SingleThreadedExecutor()
         executor.add_node(made[0])
+        frozen = freeze_startup_objects()
+        made[0].get_logger().debug(f'{frozen} start-up objects left out of the cyclic '
+                                   'garbage collector (gc.freeze)')
         if spin is None:
             executor.spin()
         else:
