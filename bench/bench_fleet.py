@@ -337,7 +337,12 @@ def trial(mode: str, n: int, args, log_root: Path, processes: int = 0) -> dict:
                    # each monitor's count between two of its statuses, against the
                    # messages 50 a second give between their receipts
                    expected=sum(at1[k] - at0[k] for k in recv1 if k in at0) / PERIOD_S)
-        cracked = namespaces[::max(1, n // args.cracked)][:args.cracked]
+        # spread over the fleet and over the packed processes (gearbox i runs in part
+        # i % processes): cracks in one process only would load its build worker and its
+        # loop with every build and every alarm
+        step = max(1, n // args.cracked)
+        cracked = list(dict.fromkeys(namespaces[(j * step + j % processes) % n]
+                                     for j in range(min(args.cracked, n))))
         sent = [ns for ns in cracked if set_crack(node, executor, ns)]
         spin_until(executor, lambda: all(ns in listen.alarm_at for ns in sent), 20.0)
         lat = [listen.alarm_at[ns] - listen.crack_at[ns] for ns in sent

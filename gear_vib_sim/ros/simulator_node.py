@@ -761,12 +761,24 @@ def _exit_within(limit_s: float) -> None:
 
 
 def _worker_init(parent: int) -> None:
-    """Set up the build worker: background priority, and gone when the node is."""
+    """
+    Set up the build worker: idle priority, and gone when the node is.
+
+    Builds are background work: the streams and the monitors get the CPU first.  Linux's
+    SCHED_IDLE runs the worker only on CPU time no other task wants and lets any of them
+    preempt it at once; at nice 10 (the fallback elsewhere) it still took about a tenth of
+    a core from a busy node, and in a packed fleet of 16 gearboxes with 8 cracks built one
+    after the other the alarms' processing part reached 216-436 ms (four 5-minute runs),
+    against 102 ms with SCHED_IDLE (docs/fleet.md).
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:  # builds are background work: publishing gets the CPU first
-        os.nice(10)
-    except OSError:
-        pass
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    except (OSError, AttributeError):       # not Linux
+        try:
+            os.nice(10)
+        except OSError:
+            pass
     try:  # Linux: killed with the node, even by kill -9
         ctypes.CDLL('libc.so.6', use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
     except (OSError, AttributeError):
