@@ -234,9 +234,9 @@ def test_a_dead_worker_is_replaced_and_the_stream_goes_on(probe):
         assert probe.spin_until(lambda: len(vib) >= 10 and faults, 30)
         workers = [k for k in node.descendants() if 'spawn_main' in cmdline(k)]
         assert len(workers) == 1
-        # builds are background work: the worker takes only CPU time nothing else wants
-        # (set by its initializer, once the spawned interpreter is up)
-        assert probe.spin_until(lambda: os.sched_getscheduler(workers[0]) == os.SCHED_IDLE,
+        # builds are background work: the worker runs at the lowest priority (set by its
+        # initializer, once the spawned interpreter is up)
+        assert probe.spin_until(lambda: os.getpriority(os.PRIO_PROCESS, workers[0]) == 19,
                                 20)
         os.kill(workers[0], signal.SIGKILL)
         probe.spin_for(0.3)
@@ -248,7 +248,7 @@ def test_a_dead_worker_is_replaced_and_the_stream_goes_on(probe):
         arrivals = np.array(probe.stamps[f'{ns}/vibration'][n0:])
         assert np.max(np.diff(arrivals)) < 0.5, 'the stream stalled'
         new = [k for k in node.descendants() if 'spawn_main' in cmdline(k)]
-        assert new and all(os.sched_getscheduler(k) == os.SCHED_IDLE for k in new)  # built
+        assert new and all(os.getpriority(os.PRIO_PROCESS, k) == 19 for k in new)  # built
         code, _, err = node.stop()
     assert code == 0
     assert 'starting a new one' in err and 'in-process' not in err, err[-3000:]

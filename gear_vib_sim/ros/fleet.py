@@ -82,7 +82,7 @@ class SharedWorker:
     Has what a :class:`.SimulatorNode` uses of its ProcessPoolExecutor: ``submit`` (a
     worker that died is replaced by a new one at the next submit) and ``shutdown``, which
     does nothing: the nodes share the worker, :meth:`close` ends it.  Spawned (no fork of
-    a process with DDS threads), idle priority (SCHED_IDLE), dies with this process.
+    a process with DDS threads), at nice 19, dies with this process.
     """
 
     def __init__(self) -> None:

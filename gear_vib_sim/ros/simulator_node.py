@@ -762,23 +762,19 @@ def _exit_within(limit_s: float) -> None:
 
 def _worker_init(parent: int) -> None:
     """
-    Set up the build worker: idle priority, and gone when the node is.
+    Set up the build worker: the lowest priority, and gone when the node is.
 
-    Builds are background work: the streams and the monitors get the CPU first.  Linux's
-    SCHED_IDLE runs the worker only on CPU time no other task wants and lets any of them
-    preempt it at once; at nice 10 (the fallback elsewhere) it still took about a tenth of
-    a core from a busy node, and in a packed fleet of 16 gearboxes with 8 cracks built one
-    after the other the alarms' processing part reached 216-436 ms (four 5-minute runs),
-    against 102 ms with SCHED_IDLE (docs/fleet.md).
+    Builds are background work: the streams and the monitors get the CPU first.  At nice
+    19 the worker's share against a busy task is about 1.5 % (kernel weights 15 : 1024);
+    at nice 10 (110 : 1024) the alarms of a packed fleet of 16 gearboxes, 8 of them cracked
+    and built one after the other, took up to 216-436 ms to process (four 5-minute runs),
+    at nice 19 up to 111 ms (docs/fleet.md).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-    except (OSError, AttributeError):       # not Linux
-        try:
-            os.nice(10)
-        except OSError:
-            pass
+        os.nice(19)
+    except OSError:
+        pass
     try:  # Linux: killed with the node, even by kill -9
         ctypes.CDLL('libc.so.6', use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
     except (OSError, AttributeError):
