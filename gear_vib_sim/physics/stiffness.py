@@ -52,6 +52,10 @@ from .params import ParameterError, resolve
 __all__ = ['Crack', 'MeshStiffness', 'MeshCurve', 'hertz_stiffness', 'fillet_compliance',
            'SAINSOT_COEFFS']
 
+# an angle within this fraction of a mesh period below its end belongs to the next period
+# (MeshStiffness._slots and contacts_at)
+_WRAP = 1e-12
+
 # Sainsot, Velex & Duverger (2004) polynomial coefficients (Eq. 12, Table 1 of the paper,
 # Chen & Shao 2011; see docs/model.md): rows L*, M*, P*, Q*; columns A, B, C, D, E, F.
 SAINSOT_COEFFS = np.array([
@@ -415,7 +419,7 @@ class MeshStiffness:
         theta = np.asarray(theta, dtype=float)
         n = np.floor(theta / step)
         psi = theta - n * step
-        wrap = psi >= step * (1 - 1e-12)  # theta a hair below a multiple of step
+        wrap = psi >= step * (1 - _WRAP)  # theta a hair below a multiple of step
         n = np.where(wrap, n + 1, n)
         psi = np.where(wrap, 0.0, psi)
         s0 = pr.s_start + pr.pinion.base_radius * psi
@@ -462,7 +466,7 @@ class MeshStiffness:
         theta = float(theta)
         n = math.floor(theta / step)
         psi = theta - n * step
-        if psi >= step * (1 - 1e-12):     # theta a hair below a multiple of step
+        if psi >= step * (1 - _WRAP):     # as in _slots
             n, psi = n + 1, 0.0
         s0 = s_start + rb * psi
         s1 = s0 + pb

@@ -73,12 +73,12 @@ def freeze_startup_objects() -> int:
     """
     Leave the objects alive after start-up out of the cyclic collector's walks; how many.
 
-    ``gc.collect()`` then ``gc.freeze()``.  A node process holds some 80 000 (one node) to
-    180 000 (a packed fleet process of 16 gearboxes) objects tracked by the collector after
-    start-up: modules, rclpy, the models; nearly all of them live until the process ends.
-    Every full collection walks them all, and nothing is published or monitored meanwhile:
-    116 ms in that fleet process, 0.8 ms once they are frozen (one forced
-    ``gc.collect(2)`` each, measured).  Objects made later are collected as before, and
+    ``gc.collect()`` then ``gc.freeze()``.  A process with the nodes of one gearbox holds
+    about 161 000 objects tracked by the collector after start-up, one with 16 gearboxes
+    177 000 (``python bench/bench_gc.py``): modules, rclpy, the models; nearly all of them
+    live until the process ends.  Every full collection walks them all, and nothing is
+    published or monitored meanwhile: 83 and 97 ms, under 0.01 ms once they are frozen.
+    Objects made later are collected as before, and
     reference counting still frees frozen objects (a model replaced after a parameter
     change among them); only a reference cycle among frozen objects would stay.
     """

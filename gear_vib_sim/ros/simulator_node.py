@@ -768,7 +768,7 @@ def _worker_init(parent: int) -> None:
     19 the worker's share against a busy task is about 1.5 % (kernel weights 15 : 1024);
     at nice 10 (110 : 1024) the alarms of a packed fleet of 16 gearboxes, 8 of them cracked
     and built one after the other, took up to 216-436 ms to process (four 5-minute runs),
-    at nice 19 up to 111 ms (docs/fleet.md).
+    at nice 19 up to 111 ms (one run; docs/fleet.md).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
