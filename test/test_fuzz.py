@@ -153,6 +153,15 @@ def _same(a, b):
     return a == b
 
 
+def _report(faults, events, state, node):
+    """Return the failure text of the settling check: what was told, and the node's log."""
+    last = fields(faults[-1])
+    told = _last_told(events, 'pinion_speed_rpm', state['pinion_speed_rpm'])
+    return (f"fault_state: build_pending {last['build_pending']}, pinion_speed_rpm "
+            f"{last['pinion_speed_rpm']!r}; parameter events: pinion_speed_rpm {told!r}\n"
+            f"the node's log (end):\n{node.err()[-6000:]}")
+
+
 def test_fuzzed_parameter_updates_never_break_the_node():
     rng = random.Random(SEED)
     probe = Probe('fuzz_probe')
@@ -202,9 +211,7 @@ def test_fuzzed_parameter_updates_never_break_the_node():
             lambda: fields(faults[-1])['build_pending'] == 0.0
             and fields(faults[-1])['pinion_speed_rpm'] == _last_told(
                 events, 'pinion_speed_rpm', state['pinion_speed_rpm']), 60), \
-            ({k: fields(faults[-1])[k] for k in ('build_pending', 'pinion_speed_rpm')},
-             _last_told(events, 'pinion_speed_rpm', state['pinion_speed_rpm']),
-             node.err()[-3000:])
+            _report(faults, events, state, node)
         got = dict(zip(FUZZED, probe.get_parameters(NODE, *FUZZED)))
         # the node's own account: its parameter events, set backs included
         probe.spin_for(0.5)

@@ -26,6 +26,7 @@ import statistics
 import time
 
 from builtin_interfaces.msg import Time
+from busy import busy_machine
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import pytest
@@ -252,6 +253,43 @@ def test_a_dead_worker_is_replaced_and_the_stream_goes_on(probe):
         code, _, err = node.stop()
     assert code == 0
     assert 'starting a new one' in err and 'in-process' not in err, err[-3000:]
+
+
+def test_a_build_starved_by_a_busy_machine_moves_to_the_nodes_priority(probe):
+    """
+    Every core busy at the node's priority: the change is built within a minute all the same.
+
+    At nice 19 the worker would get about 1.5 % of a core per busy loop sharing it, and the
+    model (0.4 CPU s) over a minute; the build moves to a worker at the node's priority,
+    which goes back to nice 19 once it is done.
+    """
+    ns = '/t_starved'
+    with NodeProcess('simulator_node', '-r', f'__ns:={ns}') as node:
+        vib = probe.listen(f'{ns}/vibration')
+        faults = probe.listen(f'{ns}/fault_state', LATCHED)
+        assert probe.spin_until(lambda: len(vib) >= 10 and faults, 30)
+        first = [k for k in node.descendants() if 'spawn_main' in cmdline(k)]
+        assert probe.spin_until(lambda: os.getpriority(os.PRIO_PROCESS, first[0]) == 19, 20)
+        with busy_machine():
+            t0 = time.monotonic()
+            res = probe.set_parameters(f'{ns}/simulator', crack_depth_m=1e-3,
+                                       crack_length_m=0.01)
+            assert all(r.successful for r in res)
+            assert probe.spin_until(lambda: fields(faults[-1])['crack_depth_m'] == 1e-3
+                                    and fields(faults[-1])['crack_length_m'] == 0.01
+                                    and fields(faults[-1])['build_pending'] == 0.0, 60), \
+                node.err()[-3000:]
+            took = time.monotonic() - t0
+        workers = [k for k in node.descendants() if 'spawn_main' in cmdline(k)]
+        assert first[0] not in workers
+        assert probe.spin_until(
+            lambda: all(os.getpriority(os.PRIO_PROCESS, k) == 19 for k in workers), 10)
+        code, _, err = node.stop()
+    assert code == 0, err[-3000:]
+    assert 'the build starts again in a new worker at the priority of the node' in err, \
+        err[-3000:]
+    assert 'the build worker failed' not in err and 'applied crack_depth_m' in err
+    print(f'built under a busy machine in {took:.1f} s')
 
 
 # -- use_sim_time, monitor answers ---------------------------------------------------------

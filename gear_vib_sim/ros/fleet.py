@@ -33,7 +33,7 @@ services and ``/diagnostics``.  What is shared in the process:
   producer thread beside it: two busy Python threads hand the GIL to each other at every
   numpy call that releases it and wait up to the switch interval (5 ms) for it back, so
   the streams went out late with a core idle (docs/fleet.md);
-* one build worker process for every simulator's model changes (:class:`SharedWorker`),
+* one build worker process for every simulator's model changes (:class:`.BuildWorker`),
   not one per node.
 
 The streams of the process start together (sample 0 of each is due at the same instant),
@@ -45,9 +45,6 @@ worker dies with it.
 from __future__ import annotations
 
 import argparse
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
-import multiprocessing
 import os
 from pathlib import Path
 import signal
@@ -59,72 +56,21 @@ from typing import Any, Sequence
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
+from .build_worker import BuildWorker
 from .fleet_config import FleetError, Gearbox, load_fleet, parse_part
 from .monitor_node import (ARRIVAL_SLACK_S, MonitorNode, serve, SERVE_PERIOD_S,
                            WAKE_PERIOD_S)
 from .node_main import _interrupt, run_ros
 from .process import freeze_startup_objects, keep_freed_memory, pin_blas_threads
-from .simulator_node import _worker_init, _worker_ready, SimulatorNode
+from .simulator_node import SimulatorNode
 from ..physics.params import ParameterError
 from ..signal_processing.realtime import arrival_delay_s
 
-__all__ = ['SharedWorker', 'FleetProcess', 'main', 'parameters_of']
+__all__ = ['FleetProcess', 'main', 'parameters_of']
 
 MIN_TICK_S = 0.002        # shortest fallback period of the loop (no message computed yet)
 MIN_SLEEP_S = 0.0005      # the loop sleeps at least this long between two passes
 START_WAIT_S = 300.0      # a part waits this long at most for the others (StartBarrier)
-
-
-class SharedWorker:
-    """
-    One build worker process for every simulator of a process.
-
-    Has what a :class:`.SimulatorNode` uses of its ProcessPoolExecutor: ``submit`` (a
-    worker that died is replaced by a new one at the next submit) and ``shutdown``, which
-    does nothing: the nodes share the worker, :meth:`close` ends it.  Spawned (no fork of
-    a process with DDS threads), at nice 19, dies with this process.
-    """
-
-    def __init__(self) -> None:
-        self._lock = threading.Lock()
-        self._pool = self._start()
-
-    @staticmethod
-    def _start() -> ProcessPoolExecutor:
-        pool = ProcessPoolExecutor(max_workers=1,
-                                   mp_context=multiprocessing.get_context('spawn'),
-                                   initializer=_worker_init, initargs=(os.getpid(),))
-        pool.submit(_worker_ready)
-        return pool
-
-    def submit(self, fn, *args):
-        """Submit ``fn(*args)`` to the worker (a new one if it died); return the Future."""
-        with self._lock:
-            try:
-                return self._pool.submit(fn, *args)
-            except BrokenProcessPool:
-                old, self._pool = self._pool, self._start()
-                old.shutdown(wait=False, cancel_futures=True)
-                return self._pool.submit(fn, *args)
-
-    def shutdown(self, wait: bool = True, cancel_futures: bool = False) -> None:
-        """Do nothing: a node's shutdown leaves the shared worker to the others."""
-
-    def pids(self) -> list[int]:
-        """Return the pids of the worker processes."""
-        return [p.pid for p in getattr(self._pool, '_processes', {}).values()]
-
-    def close(self) -> None:
-        """End the worker: SIGTERM, then SIGKILL after 1 s (no build outlives the process)."""
-        procs = list(getattr(self._pool, '_processes', {}).values())
-        for proc in procs:
-            proc.terminate()
-        for proc in procs:
-            proc.join(timeout=1.0)
-            if proc.is_alive():
-                proc.kill()
-                proc.join(timeout=1.0)
-        self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 def parameters_of(values: dict[str, Any]) -> list[Parameter]:
@@ -136,7 +82,7 @@ class FleetProcess:
     """The nodes of several gearboxes in one process (see the module docstring)."""
 
     def __init__(self) -> None:
-        self.workers: SharedWorker | None = None     # started with the first simulator
+        self.workers: BuildWorker | None = None     # started with the first simulator
         self.simulators: list[SimulatorNode] = []
         self.monitors: list[MonitorNode] = []
         self.executor = SingleThreadedExecutor()
@@ -156,7 +102,7 @@ class FleetProcess:
             try:
                 if nodes in ('both', 'simulators'):
                     if self.workers is None:
-                        self.workers = SharedWorker()
+                        self.workers = BuildWorker()
                     sim = SimulatorNode(build_workers=self.workers, driven=True,
                                         namespace=gb.namespace, use_global_arguments=False,
                                         parameter_overrides=parameters_of(gb.simulator))

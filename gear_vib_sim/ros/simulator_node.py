@@ -40,13 +40,9 @@ this file only moves parameters in and messages out.
 from __future__ import annotations
 
 import collections
-from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
-import ctypes
+from concurrent.futures import Future, ThreadPoolExecutor
 import faulthandler
-import multiprocessing
 import os
-import signal
 import sys
 import threading
 import time
@@ -60,6 +56,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 from rclpy.qos import qos_profile_sensor_data, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
+from .build_worker import BuildWorker
 from .cdr import float64_multiarray_cdr
 from .messages import array_message
 from .node_main import run_node
@@ -80,7 +77,6 @@ from ..signal_processing.realtime import CostWindow, Lateness, Pacer
 __all__ = ['SimulatorNode', 'main', 'FAULT_STATE_FIELDS']
 
 ALWAYS = ('time_s', layout.SHAFT)
-_PR_SET_PDEATHSIG = 1
 SHUTDOWN_LIMIT_S = 1.5          # SIGINT/SIGTERM end the node within 2 s
 MAX_MESSAGES_PER_TICK = 25        # computed per producer wake-up (then a switch check)
 MAX_AHEAD_MESSAGES = 50           # computed ahead at most, whatever produce_ahead_s says
@@ -102,12 +98,12 @@ class SimulatorNode(Node):
 
         ``kwargs`` go to rclpy's Node (``namespace``, ``parameter_overrides``, ...).  A
         process that runs several nodes (:mod:`.fleet`) passes one ``build_workers`` to
-        all of them (an object with ``submit`` and ``shutdown``, as a ProcessPoolExecutor,
-        that it shuts down itself) and, with ``driven``, calls :meth:`publish_due` and
+        all of them (a :class:`.BuildWorker`, that it closes itself) and, with ``driven``,
+        calls :meth:`publish_due` and
         :meth:`produce` itself instead of the node's own timer and producer thread.
         """
         super().__init__('simulator', **kwargs)
-        self._shared_workers = build_workers
+        self._own_workers = build_workers is None
         self._ready = False
         model = declare_specs(self, SPECS.values())
         run = declare_specs(self, SIMULATOR_SPECS.values())
@@ -143,7 +139,7 @@ class SimulatorNode(Node):
         # process with DDS threads; it ignores SIGINT, the node shuts it down).
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix='prepare')
         self._stopping = False
-        self._workers = self._new_workers()
+        self._workers = BuildWorker() if build_workers is None else build_workers
         self._lock = threading.Lock()
         self._pending: dict[str, Any] = {}
         self._end_refused: list[float] | None = None
@@ -155,6 +151,7 @@ class SimulatorNode(Node):
         self._cost = CostWindow(SLOW_FACTOR, SLOW_WINDOW_S)   # of stepped messages
         self._rolling_back = False
         self._future: Future | None = None
+        self._build_clock: tuple[float, list[float]] = (time.monotonic(), [0.0])
         self._in_flight: dict[str, Any] = {}
         self._realign_of = None
 
@@ -440,6 +437,7 @@ class SimulatorNode(Node):
                 channels = changes.pop('__channels__', None)
                 if channels is not None:
                     channels = [*ALWAYS[1:], *channels]
+                self._build_clock = (time.monotonic(), [0.0])
                 self._future = self._pool.submit(self._sim.prepare, changes, self._remote,
                                                  channels)
             elif self._sim.needs_realign and self._sim.model is not self._realign_of:
@@ -447,42 +445,21 @@ class SimulatorNode(Node):
                 # exact sample tables and cheap transients again), once per model
                 self._realign_of = self._sim.model
                 self._in_flight = {}
+                self._build_clock = (time.monotonic(), [0.0])
                 self._future = self._pool.submit(self._sim.prepare_realign, self._remote)
-
-    def _new_workers(self) -> ProcessPoolExecutor:
-        """
-        Return a build worker process, started now.
-
-        Spawned (no fork of a process with DDS threads); it ignores SIGINT and dies with
-        this process.
-        """
-        if self._shared_workers is not None:
-            return self._shared_workers   # it replaces a worker that died itself
-        workers = ProcessPoolExecutor(max_workers=1,
-                                      mp_context=multiprocessing.get_context('spawn'),
-                                      initializer=_worker_init, initargs=(os.getpid(),))
-        workers.submit(_worker_ready)
-        return workers
 
     def _remote(self, fn, *args):
         """
-        Run fn(*args) in the worker process.
+        Run fn(*args) in the build worker (:class:`.BuildWorker`), never in this process.
 
-        A worker that died is replaced by a new one and the build is tried once more; the
-        build never runs in this process (it would stall publishing).  While the node
-        stops, nothing is tried again.
+        A build here would stall publishing.  A worker that died is replaced and the build
+        tried once more (not while the node stops); a worker starved of the CPU is replaced
+        by one at the node's priority.
         """
-        for attempt in (1, 2):
-            try:
-                return self._workers.submit(fn, *args).result()
-            except BrokenProcessPool as err:    # the worker died (killed, out of memory)
-                if self._stopping or attempt == 2:
-                    raise
-                codes = [p.exitcode for p in getattr(self._workers, '_processes', {}).values()]
-                self.get_logger().warning(f'the build worker failed ({err!r}, exit code '
-                                          f'{codes}); starting a new one')
-                old, self._workers = self._workers, self._new_workers()
-                old.shutdown(wait=False, cancel_futures=True)
+        out, cpu_s = self._workers.run(fn, *args, log=self.get_logger(),
+                                       give_up=lambda: self._stopping)
+        self._build_clock[1][0] += cpu_s
+        return out
 
     def _watch_cost(self, cpu_s: float, samples: int) -> None:
         """
@@ -529,7 +506,8 @@ class SimulatorNode(Node):
             self._model_values.update({k: v for k, v in changes.items() if k in SPECS})
             self._fault_next = dict(self._model_values)  # sent with the next message
             self.get_logger().info('applied ' + ', '.join(f'{k}={v!r}' for k, v in
-                                                          sorted(changes.items())))
+                                                          sorted(changes.items()))
+                                   + f' (built in {self._build_took()})')
         except ParameterError as err:  # found by the build (no stable steady state)
             if not self._stopping:
                 self.get_logger().error(f'could not build {changes}: {err}; parameters '
@@ -541,6 +519,11 @@ class SimulatorNode(Node):
                                         f'set back to the values in use')
                 self._ask_set_back(self._roll_back, changes)
         self._submit()
+
+    def _build_took(self) -> str:
+        """Return the wall time since the last build was submitted and its worker CPU time."""
+        started, cpu = self._build_clock
+        return f'{time.monotonic() - started:.2f} s, {cpu[0]:.2f} CPU s'
 
     def _ask_set_back(self, fn, *args) -> None:
         """
@@ -727,17 +710,8 @@ class SimulatorNode(Node):
         if self.lateness.count:
             self.get_logger().info(self.timing_summary())
         self._pool.shutdown(wait=False, cancel_futures=True)
-        # end the build worker now (a build in progress is of no use any more); a
-        # non-waiting shutdown leaves the pool's exit hook writing to a closed pipe
-        procs = list(getattr(self._workers, '_processes', {}).values())
-        for proc in procs:
-            proc.terminate()
-        for proc in procs:          # SIGTERM, then SIGKILL: no build outlives the node
-            proc.join(timeout=1.0)
-            if proc.is_alive():
-                proc.kill()
-                proc.join(timeout=1.0)
-        self._workers.shutdown(wait=True, cancel_futures=True)
+        if self._own_workers:       # a build in progress is of no use any more
+            self._workers.close()
         super().destroy_node()
 
 
@@ -758,38 +732,6 @@ def _exit_within(limit_s: float) -> None:
     timer = threading.Timer(limit_s, stuck)
     timer.daemon = True
     timer.start()
-
-
-def _worker_init(parent: int) -> None:
-    """
-    Set up the build worker: the lowest priority, and gone when the node is.
-
-    Builds are background work: the streams and the monitors get the CPU first.  At nice
-    19 the worker's share against a busy task is about 1.5 % (kernel weights 15 : 1024);
-    at nice 10 (110 : 1024) the alarms of a packed fleet of 16 gearboxes, 8 of them cracked
-    and built one after the other, took up to 216-436 ms to process (four 5-minute runs),
-    at nice 19 up to 111 ms (one run; docs/fleet.md).
-    """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        os.nice(19)
-    except OSError:
-        pass
-    try:  # Linux: killed with the node, even by kill -9
-        ctypes.CDLL('libc.so.6', use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
-    except (OSError, AttributeError):
-        pass
-
-    def watch() -> None:  # elsewhere (and as a second line): leave when the parent is gone
-        while os.getppid() == parent:
-            time.sleep(0.5)
-        os._exit(0)
-    threading.Thread(target=watch, name='parent-watch', daemon=True).start()
-
-
-def _worker_ready() -> bool:
-    import gear_vib_sim.physics.simulator  # noqa: F401 - warm the imports of the worker
-    return True
 
 
 def main(args: list[str] | None = None) -> int:

@@ -1,0 +1,262 @@
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The build worker: the process in which simulator nodes build their models.
+
+A model build (mesh stiffness, propagators: 0.1-4 CPU s) runs in a worker process, so
+that it never holds the interpreter lock that publishing needs.  One :class:`BuildWorker`
+per simulator node, or one for every simulator of a fleet process (:mod:`.fleet`).
+
+Priority.  Builds are background work: the worker runs at nice 19, so the streams and the
+monitors get the CPU first (in a packed fleet of 16 gearboxes the alarms held 320 ms at
+nice 19, not at nice 10: docs/fleet.md).  Against a busy task nice 19 gets about 1.5 % of a
+core (kernel weights 15 : 1024), so on a machine whose cores are all busy a build of 1 CPU s
+would take over a minute.  A process may lower its own priority but never raise it, so a
+worker that a waiting build has starved of the CPU (less than ``STARVED_SHARE`` of a core
+over ``STARVED_AFTER_S``) is replaced by a new one at the node's own priority: the build
+starts again there, gets its fair share, and that worker goes back to nice 19 once the build
+is done.  The OS scheduler does the scheduling; this only picks a priority.
+
+A worker that dies (killed, out of memory) is replaced and the build tried once more.
+Spawned (no fork of a process with DDS threads), ignoring SIGINT, killed with its parent.
+"""
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor, TimeoutError as FutureTimeout
+from concurrent.futures.process import BrokenProcessPool
+import ctypes
+import multiprocessing
+import os
+import signal
+import threading
+import time
+from typing import Any, Callable
+
+BACKGROUND_NICE = 19       # the worker's priority while it is not rescuing a starved build
+STARVED_AFTER_S = 5.0      # a build waits this long before its worker's share is judged
+STARVED_SHARE = 0.25       # of one core, over STARVED_AFTER_S: below it the build is moved
+POLL_S = 0.5               # how often a waiting build looks at its worker
+_PR_SET_PDEATHSIG = 1
+
+
+class BuildWorker:
+    """
+    A build worker process: :meth:`run` calls a function there and waits for it.
+
+    Thread-safe: several threads (the simulators of a fleet process) may run builds at
+    once; they queue in the one worker.
+    """
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._retired: set[int] = set()     # ids of the pools ended here (not deaths)
+        self._boosted: Any = None           # the pool at the node's priority, if any
+        self._closed = False
+        self._pool = self._start(BACKGROUND_NICE)
+
+    @staticmethod
+    def _start(nice: int | None) -> ProcessPoolExecutor:
+        pool = ProcessPoolExecutor(max_workers=1,
+                                   mp_context=multiprocessing.get_context('spawn'),
+                                   initializer=_worker_init, initargs=(os.getpid(), nice))
+        pool.submit(_worker_ready)
+        return pool
+
+    def run(self, fn: Callable, *args: Any, log: Any = None,
+            give_up: Callable[[], bool] = lambda: False) -> tuple[Any, float]:
+        """
+        Return ``(fn(*args), the worker's CPU seconds for it)``, computed in the worker.
+
+        ``log``: an rclpy logger for the warnings (a worker that died, a build moved);
+        ``give_up()`` true: a worker that died is not replaced (the node is stopping).
+        Raises what ``fn`` raises, or BrokenProcessPool when the worker died twice.
+        """
+        died = 0
+        while True:
+            with self._lock:
+                if self._closed:
+                    raise BrokenProcessPool('the build worker was closed')
+                pool = self._pool
+            try:
+                fut = pool.submit(_timed, fn, *args)
+                out = self._wait(pool, fut, log)
+            except (BrokenProcessPool, RuntimeError) as err:
+                with self._lock:
+                    ended_here = id(pool) in self._retired
+                if ended_here:
+                    continue                   # moved to a new worker: submit there
+                if not isinstance(err, BrokenProcessPool):
+                    raise                      # RuntimeError: submitted after a shutdown
+                died += 1
+                if give_up() or died == 2:
+                    raise
+                if log is not None:
+                    log.warning(f'the build worker failed ({err!r}, exit code '
+                                f'{_exit_codes(pool)}); starting a new one')
+                self._replace(pool, BACKGROUND_NICE)
+                continue
+            with self._lock:
+                if pool is self._boosted:      # the starved build is done: background again
+                    self._boosted = None
+                    try:
+                        pool.submit(_background)
+                    except (BrokenProcessPool, RuntimeError):
+                        pass
+            return out
+
+    def _wait(self, pool: ProcessPoolExecutor, fut, log: Any) -> tuple[Any, float]:
+        """
+        Wait for ``fut``; move the build if ``pool``'s worker is starved of the CPU.
+
+        Starved: over ``STARVED_AFTER_S`` it had less than ``STARVED_SHARE`` of a core while
+        it was ready to run at nearly every look (not while it waited, for a pipe say).
+        """
+        since, (cpu0, _) = time.monotonic(), _stat(_pids(pool))
+        looks = ready = 0
+        while True:
+            try:
+                return fut.result(timeout=POLL_S)
+            except FutureTimeout:
+                pass
+            cpu, runnable = _stat(_pids(pool))
+            looks, ready = looks + 1, ready + runnable
+            now = time.monotonic()
+            if now - since < STARVED_AFTER_S:
+                continue
+            share = (cpu - cpu0) / (now - since) if cpu is not None and cpu0 is not None \
+                else 1.0
+            if (share < STARVED_SHARE and ready >= 0.8 * looks
+                    and _niceness(pool) > os.getpriority(os.PRIO_PROCESS, 0)):
+                if log is not None:
+                    log.warning(f'the build worker had {100 * share:.1f} % of a core for '
+                                f'{now - since:.1f} s (nice {_niceness(pool)}): the build '
+                                'starts again in a new worker at the priority of the node')
+                self._replace(pool, None)      # fut fails: run() submits it again
+            since, cpu0, looks, ready = now, cpu, 0, 0
+
+    def _replace(self, pool: ProcessPoolExecutor, nice: int | None) -> None:
+        """End ``pool``'s worker and start another at ``nice`` (None: this process's)."""
+        with self._lock:
+            if pool is not self._pool:
+                return                          # another thread replaced it already
+            self._retired.add(id(pool))
+            self._pool = self._start(nice)
+            if nice is None:
+                self._boosted = self._pool
+        _end(pool)
+
+    def pids(self) -> list[int]:
+        """Return the pids of the worker processes."""
+        with self._lock:
+            return _pids(self._pool)
+
+    def close(self) -> None:
+        """End the worker: SIGTERM, then SIGKILL after 1 s (no build outlives the node)."""
+        with self._lock:
+            pool = self._pool
+            self._retired.add(id(pool))
+            self._closed = True
+        _end(pool, wait=True)
+
+
+def _end(pool: ProcessPoolExecutor, wait: bool = False) -> None:
+    procs = list(getattr(pool, '_processes', {}).values())
+    for proc in procs:
+        proc.terminate()
+    for proc in procs:
+        proc.join(timeout=1.0)
+        if proc.is_alive():
+            proc.kill()
+            proc.join(timeout=1.0)
+    pool.shutdown(wait=wait, cancel_futures=True)
+
+
+def _pids(pool: ProcessPoolExecutor) -> list[int]:
+    return [p.pid for p in list(getattr(pool, '_processes', {}).values())]
+
+
+def _exit_codes(pool: ProcessPoolExecutor) -> list[Any]:
+    """Return the exit codes of a pool's dead worker (waited for up to 1 s: reaped)."""
+    procs = list(getattr(pool, '_processes', {}).values())
+    for proc in procs:
+        proc.join(timeout=1.0)
+    return [p.exitcode for p in procs]
+
+
+def _niceness(pool: ProcessPoolExecutor) -> int:
+    """Return the worker's nice value (BACKGROUND_NICE if it cannot be read)."""
+    try:
+        return min(os.getpriority(os.PRIO_PROCESS, pid) for pid in _pids(pool))
+    except (OSError, ValueError):
+        return BACKGROUND_NICE
+
+
+def _stat(pids: list[int]) -> tuple[float | None, bool]:
+    """
+    Return the CPU seconds the processes ``pids`` used so far and whether one is ready to run.
+
+    From Linux's /proc/PID/stat (state, utime, stime); (None, False) where it cannot be read.
+    """
+    total, runnable = 0.0, False
+    try:
+        for pid in pids:
+            with open(f'/proc/{pid}/stat', 'rb') as f:
+                fields = f.read().rsplit(b')', 1)[1].split()
+            runnable = runnable or fields[0] == b'R'
+            total += (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    except (OSError, ValueError, IndexError):
+        return None, False
+    return (total, runnable) if pids else (None, False)
+
+
+def _worker_init(parent: int, nice: int | None = BACKGROUND_NICE) -> None:
+    """Set up a worker: its priority (None: the parent's), SIGINT ignored, gone with parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if nice is not None:
+        _set_nice(nice)
+    try:  # Linux: killed with the node, even by kill -9
+        ctypes.CDLL('libc.so.6', use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):
+        pass
+
+    def watch() -> None:  # elsewhere (and as a second line): leave when the parent is gone
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(0)
+    threading.Thread(target=watch, name='parent-watch', daemon=True).start()
+
+
+def _set_nice(nice: int) -> None:
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, nice)
+    except OSError:
+        pass
+
+
+def _background() -> None:
+    """Go back to the background priority (in a worker that rescued a starved build)."""
+    _set_nice(BACKGROUND_NICE)
+
+
+def _timed(fn: Callable, *args: Any) -> tuple[Any, float]:
+    """Return ``(fn(*args), the CPU seconds it took)`` (in the worker)."""
+    cpu = time.process_time()
+    out = fn(*args)
+    return out, time.process_time() - cpu
+
+
+def _worker_ready() -> bool:
+    import gear_vib_sim.physics.simulator  # noqa: F401 - warm the imports of the worker
+    return True

@@ -1,0 +1,175 @@
+# Copyright 2026 The gear_vib_sim Authors
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The build worker process (no ROS): priority, a starved build moved, deaths, errors.
+
+The machine is made busy by real busy loops at this process's priority, one more than
+twice the cores, so that a worker at nice 19 gets a share far below ``STARVED_SHARE``.
+"""
+from concurrent.futures.process import BrokenProcessPool
+import os
+import threading
+import time
+
+from busy import busy_machine
+from gear_vib_sim.ros.build_worker import BuildWorker, STARVED_AFTER_S
+import pytest
+
+pytestmark = pytest.mark.timeout(120)
+
+
+class Log:
+    """Collects the warnings an rclpy logger would print."""
+
+    def __init__(self):
+        self.warnings = []
+
+    def warning(self, text, **_):
+        self.warnings.append(text)
+
+
+def burn(cpu_s):
+    """Use ``cpu_s`` CPU seconds; return this process's pid and nice value."""
+    t = time.process_time()
+    while time.process_time() - t < cpu_s:
+        pass
+    return os.getpid(), os.getpriority(os.PRIO_PROCESS, 0)
+
+
+def nap(wall_s):
+    """Sleep (not ready to run); return this process's pid."""
+    time.sleep(wall_s)
+    return os.getpid()
+
+
+def die_once(marker):
+    """End this process the first time (no marker file yet), then return 'second try'."""
+    if not os.path.exists(marker):
+        open(marker, 'w').close()
+        os._exit(3)
+    return 'second try'
+
+
+def die():
+    os._exit(4)
+
+
+def fail():
+    raise ValueError('crack_length_m: a build error')
+
+
+def nice_of(pids):
+    return [os.getpriority(os.PRIO_PROCESS, p) for p in pids]
+
+
+@pytest.fixture
+def worker():
+    w = BuildWorker()
+    yield w
+    w.close()
+
+
+def test_the_worker_runs_at_nice_19_and_returns_the_result_and_its_cpu_time(worker):
+    log = Log()
+    (pid, nice), cpu_s = worker.run(burn, 0.3, log=log)
+    assert nice == 19 and worker.pids() == [pid]
+    assert 0.3 <= cpu_s < 1.0
+    assert log.warnings == []
+
+
+def test_a_starved_build_moves_to_a_worker_at_this_priority_which_goes_back_to_19(worker):
+    log = Log()
+    first, _ = worker.run(burn, 0.0, log=log)
+    with busy_machine():
+        t0 = time.monotonic()
+        (pid, nice), cpu_s = worker.run(burn, 0.5, log=log)
+        took = time.monotonic() - t0
+    own = os.getpriority(os.PRIO_PROCESS, 0)
+    assert nice == own < 19                      # built at this process's priority
+    assert pid != first[0] and not os.path.exists(f'/proc/{first[0]}')   # the old one ended
+    assert len(log.warnings) == 1 and 'starts again in a new worker' in log.warnings[0]
+    assert 'nice 19' in log.warnings[0], log.warnings
+    assert STARVED_AFTER_S <= took < 60, took
+    # background again once the build is done, and it builds there
+    deadline = time.monotonic() + 10
+    while nice_of(worker.pids()) != [19] and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert nice_of(worker.pids()) == [19]
+    (pid2, nice2), _ = worker.run(burn, 0.0, log=log)
+    assert (pid2, nice2) == (pid, 19)
+
+
+def test_a_build_that_waits_without_the_cpu_is_not_moved(worker):
+    log = Log()
+    first, _ = worker.run(burn, 0.0, log=log)
+    with busy_machine():
+        pid, cpu_s = worker.run(nap, STARVED_AFTER_S + 3.0, log=log)
+    assert pid == first[0] and log.warnings == [] and cpu_s < 0.5
+
+
+def test_a_worker_that_dies_is_replaced_and_the_build_tried_once_more(worker, tmp_path):
+    log = Log()
+    first, _ = worker.run(burn, 0.0, log=log)
+    out, _ = worker.run(die_once, str(tmp_path / 'marker'), log=log)
+    assert out == 'second try'
+    assert len(log.warnings) == 1 and 'the build worker failed' in log.warnings[0]
+    assert 'exit code [3]' in log.warnings[0], log.warnings
+    assert worker.pids() != [first[0]] and nice_of(worker.pids()) == [19]
+    with pytest.raises(BrokenProcessPool):       # twice: given up
+        worker.run(die, log=log)
+    assert len(log.warnings) == 2
+    (pid, nice), _ = worker.run(burn, 0.0, log=log)   # and the next build has a worker
+    assert nice == 19
+
+
+def test_a_death_is_not_retried_when_given_up(worker):
+    log = Log()
+    with pytest.raises(BrokenProcessPool):
+        worker.run(die, log=log, give_up=lambda: True)
+    assert log.warnings == []
+
+
+def test_an_error_of_the_build_reaches_the_caller_and_the_worker_stays(worker):
+    first, _ = worker.run(burn, 0.0)
+    with pytest.raises(ValueError, match='crack_length_m'):
+        worker.run(fail)
+    assert worker.pids() == [first[0]]
+
+
+def test_close_ends_the_worker():
+    w = BuildWorker()
+    (pid, _), _ = w.run(burn, 0.0)
+    w.close()
+    assert not os.path.exists(f'/proc/{pid}')
+
+
+def test_a_build_waiting_when_the_worker_is_closed_ends_at_once():
+    w = BuildWorker()
+    w.run(burn, 0.0)
+    outcome = []
+
+    def build():
+        try:
+            outcome.append(w.run(burn, 30.0))
+        except BrokenProcessPool as err:
+            outcome.append(err)
+    t = threading.Thread(target=build, daemon=True)
+    t.start()
+    time.sleep(1.0)
+    t0 = time.monotonic()
+    w.close()
+    t.join(timeout=10)
+    assert not t.is_alive() and time.monotonic() - t0 < 5
+    assert len(outcome) == 1 and isinstance(outcome[0], BrokenProcessPool), outcome
