@@ -137,6 +137,18 @@ def _last_told(events, name, default):
     return value
 
 
+def _speed_told(events, state):
+    """
+    Return the speed the node's parameter events say the stream runs at, rpm.
+
+    pinion_speed_rpm, or the end of a speed profile still set (a profile whose end speed
+    could not be built is held at its end).
+    """
+    profile = _last_told(events, 'speed_profile', state['speed_profile'])
+    return profile[-1] if profile else _last_told(events, 'pinion_speed_rpm',
+                                                  state['pinion_speed_rpm'])
+
+
 def _plain_event(v):
     value = from_value(v)
     return list(value) if isinstance(value, (list, tuple)) or hasattr(value, 'tolist') \
@@ -156,7 +168,7 @@ def _same(a, b):
 def _report(faults, events, state, node):
     """Return the failure text of the settling check: what was told, and the node's log."""
     last = fields(faults[-1])
-    told = _last_told(events, 'pinion_speed_rpm', state['pinion_speed_rpm'])
+    told = _speed_told(events, state)
     return (f"fault_state: build_pending {last['build_pending']}, pinion_speed_rpm "
             f"{last['pinion_speed_rpm']!r}; parameter events: pinion_speed_rpm {told!r}\n"
             f"the node's log (end):\n{node.err()[-6000:]}")
@@ -209,8 +221,7 @@ def test_fuzzed_parameter_updates_never_break_the_node():
         # parameter events last said (the quiet set, or a set back of it)
         assert probe.spin_until(
             lambda: fields(faults[-1])['build_pending'] == 0.0
-            and fields(faults[-1])['pinion_speed_rpm'] == _last_told(
-                events, 'pinion_speed_rpm', state['pinion_speed_rpm']), 60), \
+            and fields(faults[-1])['pinion_speed_rpm'] == _speed_told(events, state), 60), \
             _report(faults, events, state, node)
         got = dict(zip(FUZZED, probe.get_parameters(NODE, *FUZZED)))
         # the node's own account: its parameter events, set backs included
@@ -221,7 +232,8 @@ def test_fuzzed_parameter_updates_never_break_the_node():
             assert _same(got[name], told[name]), (name, got[name], told[name])
         last = fields(faults[-1])
         for name in FAULT_FIELDS:
-            assert last[name] == pytest.approx(float(told[name]), rel=1e-12), name
+            want = _speed_told(events, state) if name == 'pinion_speed_rpm' else told[name]
+            assert last[name] == pytest.approx(float(want), rel=1e-12), name
         n0 = len(vib)
         assert probe.spin_until(lambda: len(vib) > n0 + 20, 20), \
             ('the stream stopped', fields(faults[-1]), node.err()[-4000:])

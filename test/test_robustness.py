@@ -188,6 +188,51 @@ def test_a_speed_profile_on_the_node_is_followed_and_ends_in_its_parameters(prob
     assert 1.0 in active and active[-1] == 0.0
 
 
+def test_a_profile_ends_in_its_parameters_after_a_change_with_it_failed(probe):
+    """
+    A profile that finished while a change was built ends in the parameters all the same.
+
+    A change of profile and crack is accepted while a 2 s profile runs; its build waits
+    (the worker is stopped) until the profile has ended, then fails (the worker is killed,
+    and its replacement), so both are set back, to the profile that has ended meanwhile.
+    The failure was not the profile's end: the node then sets its speed to that end
+    itself, as when nothing failed.
+    """
+    ns = '/t_end_after_failure'
+    name = f'{ns}/simulator'
+    with NodeProcess('simulator_node', '-r', f'__ns:={ns}') as node:
+        vib = probe.listen(f'{ns}/vibration')
+        faults = probe.listen(f'{ns}/fault_state', LATCHED)
+        assert probe.spin_until(lambda: len(vib) >= 10 and faults, 30)
+        res = probe.set_parameters(name, speed_profile=doubles(2.0, 1500.0))
+        assert res[0].successful, res[0].reason
+        assert probe.spin_until(lambda: 'applied speed_profile' in node.err(), 20)
+        worker = [k for k in node.descendants() if 'spawn_main' in cmdline(k)]
+        os.kill(worker[0], signal.SIGSTOP)
+        res = probe.set_parameters_atomically(name, speed_profile=doubles(0.5, 1700.0),
+                                              crack_depth_m=1e-3, crack_length_m=0.01)
+        assert res.successful, res.reason
+        assert probe.spin_until(lambda: fields(faults[-1])['pinion_speed_rpm'] == 1500.0, 20)
+        assert fields(faults[-1])['build_pending'] == 1.0
+        stop = time.monotonic() + 30
+        while 'could not build' not in node.err() and time.monotonic() < stop:
+            for k in node.descendants():             # the worker, and its replacement
+                if 'spawn_main' in cmdline(k):
+                    os.kill(k, signal.SIGKILL)
+            probe.spin_for(0.05)
+        assert 'could not build' in node.err(), node.err()[-3000:]
+        assert probe.spin_until(lambda: probe.get_parameters(
+            name, 'pinion_speed_rpm', 'speed_profile', 'crack_depth_m') == [1500.0, [], 0.0],
+            30), (probe.get_parameters(name, 'pinion_speed_rpm', 'speed_profile'),
+                  node.err()[-3000:])
+        assert probe.spin_until(lambda: fields(faults[-1])['build_pending'] == 0.0, 30)
+        last = fields(faults[-1])
+        assert last['pinion_speed_rpm'] == 1500.0 and last['speed_profile_active'] == 0.0
+        assert last['crack_depth_m'] == 0.0
+        code, _, err = node.stop()
+    assert code == 0, err[-3000:]
+
+
 # -- lifecycle -------------------------------------------------------------------------------
 def _start_long_build(probe, ns):
     node = NodeProcess('simulator_node', '-r', f'__ns:={ns}', *LONG_BUILD)

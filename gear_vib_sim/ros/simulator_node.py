@@ -559,6 +559,12 @@ class SimulatorNode(Node):
         Names set again since (pending) keep their newer values; the parameters and
         fault_state then tell the model that runs.  Executor thread (:meth:`_ask_set_back`).
         """
+        if self._sim.profile_done and changes == {
+                'speed_profile': [], 'pinion_speed_rpm': float(self._sim.profile_end_rpm)}:
+            # the end of the profile alone could not be built: not tried again, the stream
+            # holds the profile's end speed.  A change that failed with other parameters
+            # in it leaves the end to be tried again, alone, after the set-back.
+            self._end_refused = list(self._sim.params['speed_profile'])
         with self._lock:
             names = [k for k in changes if k not in self._pending]
         res = self._set_back(names)
@@ -582,9 +588,6 @@ class SimulatorNode(Node):
         if {'speed_profile', 'pinion_speed_rpm'} & set(names):
             # set together: a speed alone is refused while a profile runs
             names = list(dict.fromkeys([*names, 'speed_profile', 'pinion_speed_rpm']))
-            if self._sim.profile_done:
-                # a profile's end: do not try that end speed again (it holds the profile's)
-                self._end_refused = list(self._sim.params['speed_profile'])
         back = self._as_parameters(names, self._sim.params, self._channels_out)
         if not back:
             return None
