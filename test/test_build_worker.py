@@ -173,3 +173,24 @@ def test_a_build_waiting_when_the_worker_is_closed_ends_at_once():
     t.join(timeout=10)
     assert not t.is_alive() and time.monotonic() - t0 < 5
     assert len(outcome) == 1 and isinstance(outcome[0], BrokenProcessPool), outcome
+
+
+def test_builds_of_several_threads_queue_and_all_move_together(worker):
+    """The builds of a fleet process's simulators: one worker, each build answered."""
+    log = Log()
+    first, _ = worker.run(burn, 0.0, log=log)
+    results = {}
+
+    def build(i):
+        results[i] = worker.run(burn, 0.3, log=log)
+    with busy_machine():
+        threads = [threading.Thread(target=build, args=(i,), daemon=True) for i in range(3)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(timeout=90)
+    assert sorted(results) == [0, 1, 2]
+    pids = {pid for (pid, _), _ in results.values()}
+    assert first[0] not in pids and len(pids) == 1, pids   # all built by the new worker
+    assert log.warnings and all('starts again' in w for w in log.warnings), log.warnings
+    assert all(cpu_s >= 0.3 for _, cpu_s in results.values())
