@@ -61,8 +61,8 @@ from .fleet_config import FleetError, Gearbox, load_fleet, parse_part
 from .monitor_node import (ARRIVAL_SLACK_S, MonitorNode, serve, SERVE_PERIOD_S,
                            WAKE_PERIOD_S)
 from .node_main import _interrupt, run_ros
-from .process import freeze_startup_objects, keep_freed_memory, pin_blas_threads
-from .simulator_node import SimulatorNode
+from .process import exit_within, freeze_startup_objects, keep_freed_memory, pin_blas_threads
+from .simulator_node import SHUTDOWN_LIMIT_S, SimulatorNode
 from ..physics.params import ParameterError
 from ..signal_processing.realtime import arrival_delay_s
 
@@ -215,6 +215,7 @@ class FleetProcess:
         the nodes' part must be short.
         """
         start = time.monotonic()
+        exit_within(SHUTDOWN_LIMIT_S, 'fleet')   # the safety net of a stuck join
         self._stop.set()
         for sim in self.simulators:
             sim._stopping = True

@@ -21,8 +21,12 @@ uses the machine, never what it computes.
 from __future__ import annotations
 
 import ctypes
+import faulthandler
 import gc
+import os
 import re
+import sys
+import threading
 
 __all__ = ['pin_blas_threads', 'keep_freed_memory', 'freeze_startup_objects']
 
@@ -85,3 +89,23 @@ def freeze_startup_objects() -> int:
     gc.collect()
     gc.freeze()
     return gc.get_freeze_count()
+
+
+def exit_within(limit_s: float, label: str) -> threading.Timer:
+    """
+    End this process ``limit_s`` after a shutdown began if it has not ended by then.
+
+    A safety net: the shutdown joins threads and a process pool, and under load one
+    join was seen to wait over 10 s.  The stacks of every thread go to stderr first, so
+    that such a wait says where it was.  ``label``: the process's name in that warning.
+    """
+    def stuck() -> None:
+        sys.stderr.write(f'[WARN] {label}: shutdown not done after {limit_s:g} s; ending '
+                         f'the process; its threads were at:\n')
+        faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+        sys.stderr.flush()
+        os._exit(0)
+    timer = threading.Timer(limit_s, stuck)
+    timer.daemon = True
+    timer.start()
+    return timer

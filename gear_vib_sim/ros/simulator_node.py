@@ -41,8 +41,6 @@ from __future__ import annotations
 
 import collections
 from concurrent.futures import Future, ThreadPoolExecutor
-import faulthandler
-import os
 import sys
 import threading
 import time
@@ -62,6 +60,7 @@ from .messages import array_message
 from .node_main import run_node
 from .parameters import (changes_of, check_changes, coerce_types, declare_specs, ours,
                          result, unknown_overrides, validated)
+from .process import exit_within
 from ..physics.crack_growth import CrackGrowth
 from ..physics.equations import CHANNEL_UNITS, CHANNELS
 from ..physics.params import ALL_SPECS, ParameterError, SIMULATOR_SPECS, SPECS
@@ -705,7 +704,7 @@ class SimulatorNode(Node):
 
     def destroy_node(self) -> None:
         self._stopping = True
-        _exit_within(SHUTDOWN_LIMIT_S)
+        exit_within(SHUTDOWN_LIMIT_S, 'simulator')
         if hasattr(self, '_stop'):
             self._stop.set()
             if self._producer.is_alive():
@@ -716,25 +715,6 @@ class SimulatorNode(Node):
         if self._own_workers:       # a build in progress is of no use any more
             self._workers.close()
         super().destroy_node()
-
-
-def _exit_within(limit_s: float) -> None:
-    """
-    End this process ``limit_s`` after the shutdown began if it has not ended by then.
-
-    A safety net: the shutdown joins threads and a process pool, and under load one
-    join was seen to wait over 10 s.  The stacks of every thread go to stderr first, so
-    that such a wait says where it was.
-    """
-    def stuck() -> None:
-        sys.stderr.write(f'[WARN] simulator: shutdown not done after {limit_s:g} s; ending '
-                         f'the process; its threads were at:\n')
-        faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
-        sys.stderr.flush()
-        os._exit(0)
-    timer = threading.Timer(limit_s, stuck)
-    timer.daemon = True
-    timer.start()
 
 
 def main(args: list[str] | None = None) -> int:
