@@ -19,7 +19,11 @@ The machine is made busy by real busy loops at this process's priority, one more
 twice the cores, so that a worker at nice 19 gets a share far below ``STARVED_SHARE``.
 """
 from concurrent.futures.process import BrokenProcessPool
+import gc
+import multiprocessing.queues
 import os
+import struct
+import tempfile
 import threading
 import time
 
@@ -194,3 +198,66 @@ def test_builds_of_several_threads_queue_and_all_move_together(worker):
     assert first[0] not in pids and len(pids) == 1, pids   # all built by the new worker
     assert log.warnings and all('starts again' in w for w in log.warnings), log.warnings
     assert all(cpu_s >= 0.3 for _, cpu_s in results.values())
+
+
+def die_while_sending(marker):
+    """
+    End this process in the middle of sending a result the first time; return 'sent' after.
+
+    Writes the header of a 1 MB message and 100 bytes of it to the pool's result pipe,
+    as a worker killed while it sent a large model would leave it.
+    """
+    if os.path.exists(marker):
+        return 'sent'
+    open(marker, 'w').close()
+    queues = [q for q in gc.get_objects() if isinstance(q, multiprocessing.queues.SimpleQueue)]
+    fd = queues[0]._writer.fileno()
+    os.write(fd, struct.pack('!i', 1 << 20) + b'x' * 100)
+    os._exit(9)
+
+
+def test_a_worker_killed_while_sending_its_result_fails_the_build_and_is_replaced(
+        worker, tmp_path):
+    log = Log()
+    out, _ = worker.run(die_while_sending, str(tmp_path / 'marker'), log=log)
+    assert out == 'sent'
+    assert len(log.warnings) == 1 and 'the build worker failed' in log.warnings[0]
+
+
+def test_close_ends_a_pool_whose_worker_was_killed_while_sending():
+    w = BuildWorker()
+    outcome = []
+
+    def build(marker):
+        try:
+            outcome.append(w.run(die_while_sending, marker, give_up=lambda: True))
+        except BrokenProcessPool as err:
+            outcome.append(err)
+    with tempfile.TemporaryDirectory() as d:
+        t = threading.Thread(target=build, args=(os.path.join(d, 'm'),), daemon=True)
+        t.start()
+        time.sleep(0.5)
+        t0 = time.monotonic()
+        w.close()
+        t.join(timeout=10)
+    assert time.monotonic() - t0 < 5 and not t.is_alive()
+    assert len(outcome) == 1 and isinstance(outcome[0], BrokenProcessPool), outcome
+
+
+def big(n_bytes):
+    """Return an array of ``n_bytes`` bytes, filled with a pattern."""
+    import numpy as np
+    return np.arange(n_bytes // 8, dtype=np.float64)
+
+
+def test_a_large_result_comes_back_whole_and_leaves_no_file(worker):
+    import numpy as np
+    out, _ = worker.run(big, 64 << 20)
+    assert out.shape == (8 << 20,) and np.array_equal(out[-3:], [8388605.0, 8388606.0,
+                                                                 8388607.0])
+    assert os.listdir(worker._dir) == []
+    small, _ = worker.run(big, 800)
+    assert small.shape == (100,)
+    d = worker._dir
+    worker.close()
+    assert not os.path.exists(d)

@@ -39,7 +39,10 @@ from concurrent.futures.process import BrokenProcessPool
 import ctypes
 import multiprocessing
 import os
+import pickle
+import shutil
 import signal
+import tempfile
 import threading
 import time
 from typing import Any, Callable
@@ -48,6 +51,7 @@ BACKGROUND_NICE = 19       # the worker's priority while it is not rescuing a st
 STARVED_AFTER_S = 5.0      # a build waits this long before its worker's share is judged
 STARVED_SHARE = 0.25       # of one core, over STARVED_AFTER_S: below it the build is moved
 POLL_S = 0.5               # how often a waiting build looks at its worker
+BY_FILE_BYTES = 1 << 20    # results larger than this come back through a file (_timed)
 _PR_SET_PDEATHSIG = 1
 
 
@@ -64,6 +68,9 @@ class BuildWorker:
         self._retired: set[int] = set()     # ids of the pools ended here (not deaths)
         self._boosted: Any = None           # the pool at the node's priority, if any
         self._closed = False
+        shm = '/dev/shm'                    # in memory where there is one
+        self._dir = tempfile.mkdtemp(prefix='gear_vib_build_',
+                                     dir=shm if os.path.isdir(shm) else None)
         self._pool = self._start(BACKGROUND_NICE)
 
     @staticmethod
@@ -90,8 +97,8 @@ class BuildWorker:
                     raise BrokenProcessPool('the build worker was closed')
                 pool = self._pool
             try:
-                fut = pool.submit(_timed, fn, *args)
-                out = self._wait(pool, fut, log)
+                fut = pool.submit(_timed, self._dir, fn, *args)
+                out = _received(self._wait(pool, fut, log))
             except (BrokenProcessPool, RuntimeError) as err:
                 with self._lock:
                     ended_here = id(pool) in self._retired
@@ -124,12 +131,15 @@ class BuildWorker:
         it was ready to run at nearly every look (not while it waited, for a pipe say).
         """
         since, (cpu0, _) = time.monotonic(), _stat(_pids(pool))
-        looks = ready = 0
+        looks = ready = dead = 0
         while True:
             try:
                 return fut.result(timeout=POLL_S)
             except FutureTimeout:
                 pass
+            dead = dead + 1 if not _alive(pool) else 0
+            if dead == 2:          # gone for a second and the pool has not said so: a
+                _unblock(pool)     # result cut off midway holds its reader (see _unblock)
             cpu, runnable = _stat(_pids(pool))
             looks, ready = looks + 1, ready + runnable
             now = time.monotonic()
@@ -165,14 +175,17 @@ class BuildWorker:
     def close(self) -> None:
         """End the worker: SIGTERM, then SIGKILL after 1 s (no build outlives the node)."""
         with self._lock:
+            if self._closed:
+                return
             pool = self._pool
             self._retired.add(id(pool))
             self._closed = True
         _end(pool, wait=True)
+        shutil.rmtree(self._dir, ignore_errors=True)
 
 
 def _end(pool: ProcessPoolExecutor, wait: bool = False) -> None:
-    procs = list(getattr(pool, '_processes', {}).values())
+    procs = list((getattr(pool, '_processes', None) or {}).values())
     for proc in procs:
         proc.terminate()
     for proc in procs:
@@ -180,16 +193,41 @@ def _end(pool: ProcessPoolExecutor, wait: bool = False) -> None:
         if proc.is_alive():
             proc.kill()
             proc.join(timeout=1.0)
+    _unblock(pool)
     pool.shutdown(wait=wait, cancel_futures=True)
 
 
+def _alive(pool: ProcessPoolExecutor) -> bool:
+    return any(p.is_alive() for p in list((getattr(pool, '_processes', None) or {}).values()))
+
+
+def _unblock(pool: ProcessPoolExecutor) -> None:
+    """
+    Let the pool see that its dead worker will send nothing more.
+
+    A worker killed while it sent a result (a model can be hundreds of MB) leaves part of
+    the message in the pipe, and the pool's manager thread waits for the rest for ever: no
+    end of file comes, since this process holds the pipe's write end too (CPython's
+    ProcessPoolExecutor; it never writes there).  So the future never fails and
+    ``shutdown(wait=True)`` never returns.  With the worker dead, closing that write end
+    turns the wait into an end of file: the pool is broken, its futures fail.
+    """
+    queue = getattr(pool, '_result_queue', None)
+    writer = getattr(queue, '_writer', None)
+    if writer is not None and not writer.closed:
+        try:
+            writer.close()
+        except OSError:
+            pass
+
+
 def _pids(pool: ProcessPoolExecutor) -> list[int]:
-    return [p.pid for p in list(getattr(pool, '_processes', {}).values())]
+    return [p.pid for p in list((getattr(pool, '_processes', None) or {}).values())]
 
 
 def _exit_codes(pool: ProcessPoolExecutor) -> list[Any]:
     """Return the exit codes of a pool's dead worker (waited for up to 1 s: reaped)."""
-    procs = list(getattr(pool, '_processes', {}).values())
+    procs = list((getattr(pool, '_processes', None) or {}).values())
     for proc in procs:
         proc.join(timeout=1.0)
     return [p.exitcode for p in procs]
@@ -250,11 +288,39 @@ def _background() -> None:
     _set_nice(BACKGROUND_NICE)
 
 
-def _timed(fn: Callable, *args: Any) -> tuple[Any, float]:
-    """Return ``(fn(*args), the CPU seconds it took)`` (in the worker)."""
+def _timed(directory: str, fn: Callable, *args: Any) -> tuple[bool, Any, float]:
+    """
+    Return ``(by_file, fn(*args) or the file holding it, the CPU seconds fn took)``.
+
+    In the worker.  A large result (a tabulated model: 10-500 MB) is written to a file in
+    ``directory`` rather than sent through the pool's pipe.  The pipe holds 64 KB, and the
+    node's thread that reads it must take the interpreter lock back after each 64 KB: with
+    the node's producer thread busy that can take the switch interval (5 ms) each time, and
+    a model of 0.34 CPU s took 40 s to arrive (test_fuzz).  The file is read in one call.
+    """
     cpu = time.process_time()
     out = fn(*args)
-    return out, time.process_time() - cpu
+    cpu = time.process_time() - cpu
+    data = pickle.dumps(out, protocol=pickle.HIGHEST_PROTOCOL)
+    if len(data) <= BY_FILE_BYTES:
+        return False, out, cpu
+    fd, path = tempfile.mkstemp(suffix='.pickle', dir=directory)
+    with os.fdopen(fd, 'wb') as f:
+        f.write(data)
+    return True, path, cpu
+
+
+def _received(answer: tuple[bool, Any, float]) -> tuple[Any, float]:
+    """Return ``(result, CPU seconds)`` of a :func:`_timed` answer (its file read, removed)."""
+    by_file, out, cpu = answer
+    if by_file:
+        path = out
+        try:
+            with open(path, 'rb') as f:
+                out = pickle.loads(f.read())
+        finally:
+            os.unlink(path)
+    return out, cpu
 
 
 def _worker_ready() -> bool:
