@@ -201,14 +201,11 @@ def test_a_profile_ends_in_its_parameters_after_a_change_with_it_failed(probe):
     ns = '/t_end_after_failure'
     name = f'{ns}/simulator'
     with NodeProcess('simulator_node', '-r', f'__ns:={ns}') as node:
-        vib = probe.listen(f'{ns}/vibration')
-        faults = probe.listen(f'{ns}/fault_state', LATCHED)
-        assert probe.spin_until(lambda: len(vib) >= 10 and faults, 30)
+        _, faults, worker = _streaming_with_its_worker(probe, node, ns)
         res = probe.set_parameters(name, speed_profile=doubles(2.0, 1500.0))
         assert res[0].successful, res[0].reason
         assert probe.spin_until(lambda: 'applied speed_profile' in node.err(), 20)
-        worker = [k for k in node.descendants() if 'spawn_main' in cmdline(k)]
-        os.kill(worker[0], signal.SIGSTOP)
+        os.kill(worker, signal.SIGSTOP)
         res = probe.set_parameters_atomically(name, speed_profile=doubles(0.5, 1700.0),
                                               crack_depth_m=1e-3, crack_length_m=0.01)
         assert res.successful, res.reason
@@ -272,19 +269,27 @@ def test_kill_9_of_the_node_leaves_no_process_behind(probe):
     assert not any(alive(k) for k in kids), [cmdline(k) for k in kids if alive(k)]
 
 
+def _streaming_with_its_worker(probe, node, ns):
+    """
+    Return the vibration and fault_state messages heard and the pid of the build worker.
+
+    Once the stream runs and its one worker is at the lowest priority: builds are
+    background work (set by its initializer, once the spawned interpreter is up).
+    """
+    vib = probe.listen(f'{ns}/vibration')
+    faults = probe.listen(f'{ns}/fault_state', LATCHED)
+    assert probe.spin_until(lambda: len(vib) >= 10 and faults, 30)
+    workers = [k for k in node.descendants() if 'spawn_main' in cmdline(k)]
+    assert len(workers) == 1
+    assert probe.spin_until(lambda: os.getpriority(os.PRIO_PROCESS, workers[0]) == 19, 20)
+    return vib, faults, workers[0]
+
+
 def test_a_dead_worker_is_replaced_and_the_stream_goes_on(probe):
     ns = '/t_worker'
     with NodeProcess('simulator_node', '-r', f'__ns:={ns}') as node:
-        vib = probe.listen(f'{ns}/vibration')
-        faults = probe.listen(f'{ns}/fault_state', LATCHED)
-        assert probe.spin_until(lambda: len(vib) >= 10 and faults, 30)
-        workers = [k for k in node.descendants() if 'spawn_main' in cmdline(k)]
-        assert len(workers) == 1
-        # builds are background work: the worker runs at the lowest priority (set by its
-        # initializer, once the spawned interpreter is up)
-        assert probe.spin_until(lambda: os.getpriority(os.PRIO_PROCESS, workers[0]) == 19,
-                                20)
-        os.kill(workers[0], signal.SIGKILL)
+        vib, faults, worker = _streaming_with_its_worker(probe, node, ns)
+        os.kill(worker, signal.SIGKILL)
         probe.spin_for(0.3)
         n0 = len(vib)
         res = probe.set_parameters(f'{ns}/simulator', crack_depth_m=1e-3, crack_length_m=0.01)
@@ -310,11 +315,7 @@ def test_a_build_starved_by_a_busy_machine_moves_to_the_nodes_priority(probe):
     """
     ns = '/t_starved'
     with NodeProcess('simulator_node', '-r', f'__ns:={ns}') as node:
-        vib = probe.listen(f'{ns}/vibration')
-        faults = probe.listen(f'{ns}/fault_state', LATCHED)
-        assert probe.spin_until(lambda: len(vib) >= 10 and faults, 30)
-        first = [k for k in node.descendants() if 'spawn_main' in cmdline(k)]
-        assert probe.spin_until(lambda: os.getpriority(os.PRIO_PROCESS, first[0]) == 19, 20)
+        _, faults, first = _streaming_with_its_worker(probe, node, ns)
         with busy_machine():
             t0 = time.monotonic()
             res = probe.set_parameters(f'{ns}/simulator', crack_depth_m=1e-3,
@@ -326,7 +327,7 @@ def test_a_build_starved_by_a_busy_machine_moves_to_the_nodes_priority(probe):
                 node.err()[-3000:]
             took = time.monotonic() - t0
         workers = [k for k in node.descendants() if 'spawn_main' in cmdline(k)]
-        assert first[0] not in workers
+        assert first not in workers
         assert probe.spin_until(
             lambda: all(os.getpriority(os.PRIO_PROCESS, k) == 19 for k in workers), 10)
         code, _, err = node.stop()
