@@ -49,7 +49,7 @@ from typing import Any, Callable
 
 BACKGROUND_NICE = 19       # the worker's priority while it is not rescuing a starved build
 STARVED_AFTER_S = 5.0      # a build waits this long before its worker's share is judged
-STARVED_SHARE = 0.05       # of one core, over STARVED_AFTER_S: below it the build is moved
+STARVED_SHARE = 0.25       # of one core, over STARVED_AFTER_S: below it the build is moved
 POLL_S = 0.5               # how often a waiting build looks at its worker
 BY_FILE_BYTES = 1 << 20    # results larger than this come back through a file (_timed)
 _PR_SET_PDEATHSIG = 1
