@@ -150,7 +150,8 @@ class SimulatorNode(Node):
         self._cost = CostWindow(SLOW_FACTOR, SLOW_WINDOW_S)   # of stepped messages
         self._rolling_back = False
         self._future: Future | None = None
-        self._build_clock: tuple[float, list[float]] = (time.monotonic(), [0.0])
+        self._build_started = time.monotonic()     # the last build's submission
+        self._build_cpu_s = 0.0                     # and its worker CPU time so far
         self._in_flight: dict[str, Any] = {}
         self._realign_of = None
 
@@ -436,7 +437,7 @@ class SimulatorNode(Node):
                 channels = changes.pop('__channels__', None)
                 if channels is not None:
                     channels = [*ALWAYS[1:], *channels]
-                self._build_clock = (time.monotonic(), [0.0])
+                self._build_started, self._build_cpu_s = time.monotonic(), 0.0
                 self._future = self._pool.submit(self._sim.prepare, changes, self._remote,
                                                  channels)
             elif self._sim.needs_realign and self._sim.model is not self._realign_of:
@@ -444,7 +445,7 @@ class SimulatorNode(Node):
                 # exact sample tables and cheap transients again), once per model
                 self._realign_of = self._sim.model
                 self._in_flight = {}
-                self._build_clock = (time.monotonic(), [0.0])
+                self._build_started, self._build_cpu_s = time.monotonic(), 0.0
                 self._future = self._pool.submit(self._sim.prepare_realign, self._remote)
 
     def _remote(self, fn, *args):
@@ -457,7 +458,7 @@ class SimulatorNode(Node):
         """
         out, cpu_s = self._workers.run(fn, *args, log=self.get_logger(),
                                        give_up=lambda: self._stopping)
-        self._build_clock[1][0] += cpu_s
+        self._build_cpu_s += cpu_s
         return out
 
     def _watch_cost(self, cpu_s: float, samples: int) -> None:
@@ -521,8 +522,8 @@ class SimulatorNode(Node):
 
     def _build_took(self) -> str:
         """Return the wall time since the last build was submitted and its worker CPU time."""
-        started, cpu = self._build_clock
-        return f'{time.monotonic() - started:.2f} s, {cpu[0]:.2f} CPU s'
+        return (f'{time.monotonic() - self._build_started:.2f} s, '
+                f'{self._build_cpu_s:.2f} CPU s')
 
     def _ask_set_back(self, fn, *args) -> None:
         """
