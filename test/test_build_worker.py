@@ -22,13 +22,14 @@ from concurrent.futures.process import BrokenProcessPool
 import gc
 import multiprocessing.queues
 import os
+import re
 import struct
 import tempfile
 import threading
 import time
 
 from busy import busy_machine
-from gear_vib_sim.ros.build_worker import BuildWorker, STARVED_AFTER_S
+from gear_vib_sim.ros.build_worker import BuildWorker, MOVE_AFTER_S
 import pytest
 
 pytestmark = pytest.mark.timeout(120)
@@ -105,7 +106,10 @@ def test_a_starved_build_moves_to_a_worker_at_this_priority_which_goes_back_to_1
     assert pid != first[0] and not os.path.exists(f'/proc/{first[0]}')   # the old one ended
     assert len(log.warnings) == 1 and 'starts again in a new worker' in log.warnings[0]
     assert 'nice 19' in log.warnings[0], log.warnings
-    assert STARVED_AFTER_S <= took < 60, took
+    # not moved before it has waited MOVE_AFTER_S (moved at the first judged window, 5 s,
+    # it would be done in about 6 s): the warning tells the wait
+    waited = float(re.search(r'the build waited ([0-9.]+) s', log.warnings[0]).group(1))
+    assert MOVE_AFTER_S <= waited <= took and MOVE_AFTER_S <= took < 60, (took, log.warnings)
     # background again once the build is done, and it builds there
     deadline = time.monotonic() + 10
     while nice_of(worker.pids()) != [19] and time.monotonic() < deadline:
@@ -119,7 +123,7 @@ def test_a_build_that_waits_without_the_cpu_is_not_moved(worker):
     log = Log()
     first, _ = worker.run(burn, 0.0, log=log)
     with busy_machine():
-        pid, cpu_s = worker.run(nap, STARVED_AFTER_S + 3.0, log=log)
+        pid, cpu_s = worker.run(nap, MOVE_AFTER_S + 3.0, log=log)
     assert pid == first[0] and log.warnings == [] and cpu_s < 0.5
 
 

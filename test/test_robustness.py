@@ -29,7 +29,7 @@ import time
 from builtin_interfaces.msg import Time
 from busy import busy_machine
 from diagnostic_msgs.msg import DiagnosticArray
-from gear_vib_sim.ros.build_worker import STARVED_AFTER_S
+from gear_vib_sim.ros.build_worker import MOVE_AFTER_S
 import numpy as np
 import pytest
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -334,14 +334,15 @@ def test_a_build_starved_by_a_busy_machine_moves_to_the_nodes_priority(probe):
             lambda: all(os.getpriority(os.PRIO_PROCESS, k) == 19 for k in workers), 10)
         code, _, err = node.stop()
     assert code == 0, err[-3000:]
-    assert 'the build starts again in a new worker at the priority of the node' in err, \
+    assert 'it starts again in a new worker at the priority of the node' in err, \
         err[-3000:]
     assert 'the build worker failed' not in err and 'applied crack_depth_m' in err
-    # the applied line tells the build's wall time from its submission (the starved 5 s
-    # included) and the worker CPU it took (a crack's model: tenths of a second)
+    # the applied line tells the build's wall time from its submission (the MOVE_AFTER_S
+    # it waited before the move included) and the worker CPU it took (a crack's model:
+    # tenths of a second)
     line = next(x for x in err.splitlines() if 'applied crack_depth_m' in x)
     wall, cpu = map(float, re.search(r'built in ([0-9.]+) s, ([0-9.]+) CPU s', line).groups())
-    assert STARVED_AFTER_S <= wall <= took + 1.0 and 0.05 < cpu < wall, line
+    assert MOVE_AFTER_S <= wall <= took + 1.0 and 0.05 < cpu < wall, line
     print(f'built under a busy machine in {took:.1f} s')
 
 

@@ -25,9 +25,15 @@ nice 19, not at nice 10: docs/fleet.md).  Against a busy task nice 19 gets about
 core (kernel weights 15 : 1024), so on a machine whose cores are all busy a build of 1 CPU s
 would take over a minute.  A process may lower its own priority but never raise it, so a
 worker that a waiting build has starved of the CPU (less than ``STARVED_SHARE`` of a core
-over ``STARVED_AFTER_S``) is replaced by a new one at the node's own priority: the build
-starts again there, gets its fair share, and that worker goes back to nice 19 once the build
-is done.  The OS scheduler does the scheduling; this only picks a priority.
+over ``STARVED_AFTER_S``, judged once the build has waited ``MOVE_AFTER_S``) is replaced by a
+new one at the node's own priority: the build starts again there, gets its fair share, and
+that worker goes back to nice 19 once the build is done.  The wait before a move is what
+keeps a packed fleet in real time: there the builds of a process queue in its worker and
+get 10-20 % of a core, slowed but done within a few seconds (0.6-4.2 s in the N = 32 runs of
+docs/fleet.md); moved after 5 s, two of them ran at priority 0 beside the monitors and an
+alarm took 762 ms.  A worker starved to a few per cent (test_fuzz under a busy machine: 4.5 %,
+a 0.87 CPU s build in 19 s) is still moved, after 10 s.  The OS scheduler does the
+scheduling; this only picks a priority.
 
 A worker that dies (killed, out of memory) is replaced and the build tried once more.
 Spawned (no fork of a process with DDS threads), ignoring SIGINT, killed with its parent.
@@ -48,8 +54,9 @@ import time
 from typing import Any, Callable
 
 BACKGROUND_NICE = 19       # the worker's priority while it is not rescuing a starved build
-STARVED_AFTER_S = 5.0      # a build waits this long before its worker's share is judged
-STARVED_SHARE = 0.25       # of one core, over STARVED_AFTER_S: below it the build is moved
+STARVED_AFTER_S = 5.0      # the worker's share is judged over windows this long ...
+STARVED_SHARE = 0.25       # ... of one core: below it the build is moved ...
+MOVE_AFTER_S = 10.0        # ... once it has waited this long since its submission
 POLL_S = 0.5               # how often a waiting build looks at its worker
 BY_FILE_BYTES = 1 << 20    # results larger than this come back through a file (_timed)
 _PR_SET_PDEATHSIG = 1
@@ -127,10 +134,12 @@ class BuildWorker:
         """
         Wait for ``fut``; move the build if ``pool``'s worker is starved of the CPU.
 
-        Starved: over ``STARVED_AFTER_S`` it had less than ``STARVED_SHARE`` of a core while
-        it was ready to run at nearly every look (not while it waited, for a pipe say).
+        Starved: over the last ``STARVED_AFTER_S`` it had less than ``STARVED_SHARE`` of a
+        core while it was ready to run at nearly every look (not while it waited, for a pipe
+        say), and the build has waited ``MOVE_AFTER_S`` (a slowed build is left to finish).
         """
         since, (cpu0, _) = time.monotonic(), _stat(_pids(pool))
+        submitted = since
         looks = ready = dead = 0
         while True:
             try:
@@ -148,11 +157,13 @@ class BuildWorker:
             share = (cpu - cpu0) / (now - since) if cpu is not None and cpu0 is not None \
                 else 1.0
             if (share < STARVED_SHARE and ready >= 0.8 * looks
+                    and now - submitted >= MOVE_AFTER_S
                     and _niceness(pool) > os.getpriority(os.PRIO_PROCESS, 0)):
                 if log is not None:
                     log.warning(f'the build worker had {100 * share:.1f} % of a core for '
-                                f'{now - since:.1f} s (nice {_niceness(pool)}): the build '
-                                'starts again in a new worker at the priority of the node')
+                                f'{now - since:.1f} s (nice {_niceness(pool)}), the build '
+                                f'waited {now - submitted:.1f} s: it starts again in a new '
+                                'worker at the priority of the node')
                 self._replace(pool, None)      # fut fails: run() submits it again
             since, cpu0, looks, ready = now, cpu, 0, 0
 
