@@ -63,14 +63,19 @@ def keys(node, path=''):
 
 
 @pytest.fixture(scope='module')
-def ours(tmp_path_factory):
+def bag(tmp_path_factory):
     out = tmp_path_factory.mktemp('meta') / 'bag'
     done = subprocess.run([sys.executable, '-m', 'gear_vib_sim.apps.cli', 'simulate',
                            '--duration', '0.5', '--out', str(out), '--channels',
                            'pinion_y_accel', '--monitor', '--quiet'], env=node_env(),
                           cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    return yaml.safe_load((out / 'metadata.yaml').read_text())
+    return out
+
+
+@pytest.fixture(scope='module')
+def ours(bag):
+    return yaml.safe_load((bag / 'metadata.yaml').read_text())
 
 
 def test_same_keys_as_a_metadata_yaml_rosbag2_wrote(ours):
@@ -121,3 +126,32 @@ def test_type_hashes_are_jazzys_own(ours):
         generated = json.loads(_interface_json(msgtype).read_text())['type_hashes']
         assert digest == next(h['hash_string'] for h in generated
                               if h['type_name'] == msgtype), msgtype
+
+
+def _generated_hash(msgtype: str) -> str:
+    generated = json.loads(_interface_json(msgtype).read_text())['type_hashes']
+    return next(h['hash_string'] for h in generated if h['type_name'] == msgtype)
+
+
+def test_each_mcap_channel_carries_its_qos_and_type_hash_as_rosbag2s_plugin_writes(bag, ours):
+    """
+    The .mcap alone tells each topic's offered QoS and RIHS01 hash (channel metadata).
+
+    rosbag2's MCAP plugin writes ``offered_qos_profiles`` and ``topic_type_hash`` into each
+    channel; ``ros2 bag reindex`` and rosbag2 opening a bare .mcap take them from there.
+    Read with the ``mcap`` package's own reader.
+    """
+    from mcap.reader import make_reader
+    with open(next(bag.glob('*.mcap')), 'rb') as f:
+        summary = make_reader(f).get_summary()
+    channels = list(summary.channels.values())
+    yaml_topics = {t['topic_metadata']['name']: t['topic_metadata'] for t in
+                   ours['rosbag2_bagfile_information']['topics_with_message_count']}
+    assert sorted(c.topic for c in channels) == sorted(yaml_topics)
+    for c in channels:
+        msgtype = summary.schemas[c.schema_id].name
+        assert set(c.metadata) == {'offered_qos_profiles', 'topic_type_hash'}, c.metadata
+        assert c.metadata['topic_type_hash'] == _generated_hash(msgtype), (c.topic, msgtype)
+        assert c.metadata['topic_type_hash'] == yaml_topics[c.topic]['type_description_hash']
+        assert yaml.safe_load(c.metadata['offered_qos_profiles']) == \
+            yaml.safe_load(yaml_topics[c.topic]['offered_qos_profiles']), c.topic

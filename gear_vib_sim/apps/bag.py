@@ -27,12 +27,14 @@ those of the live simulator node (:mod:`gear_vib_sim.ros.simulator_node`):
   FAULT_STATE_FIELDS` at the first sample and every ``fault_state_period_s``, logged at
   the time of the first sample it holds for, offered reliable and transient-local.
 
-The message definitions are embedded in the MCAP file (``ros2msg`` schemas).  The MCAP
+The message definitions are embedded in the MCAP file (``ros2msg`` schemas), and each
+channel carries its offered QoS and its type's RIHS01 hash (:func:`open_bag`).  The MCAP
 file grows by chunks of about 1 MiB; ``metadata.yaml`` and the file's index are written
 at the end (see docs/recording.md for what a reader gets after a crash).
 """
 from __future__ import annotations
 
+import io
 from pathlib import Path
 from typing import Any
 
@@ -42,7 +44,7 @@ from .streaming import RecordingWriter, RunInfo
 from ..ros.cdr import float64_multiarray_cdr
 from ..signal_processing.fault_state import FAULT_STATE_FIELDS
 
-__all__ = ['BagWriter', 'VIBRATION_TOPIC', 'FAULT_STATE_TOPIC', 'MSGTYPE',
+__all__ = ['BagWriter', 'open_bag', 'VIBRATION_TOPIC', 'FAULT_STATE_TOPIC', 'MSGTYPE',
            'float64_multiarray_cdr']
 
 VIBRATION_TOPIC = '/vibration'
@@ -64,6 +66,47 @@ def _qos(reliable: bool, transient_local: bool, depth: int):
                liveliness_lease_duration=never, avoid_ros_namespace_conventions=False)
 
 
+def open_bag(path: str | Path):
+    """
+    Return an opened rosbags ``Writer`` of a bag in MCAP storage (``metadata.yaml`` version 8).
+
+    Each MCAP channel's metadata holds ``offered_qos_profiles`` and ``topic_type_hash`` (the
+    type's RIHS01 hash), as rosbag2's MCAP plugin writes them; rosbags writes the QoS only,
+    so a reader that takes the hash from the ``.mcap`` alone (``ros2 bag reindex``, rosbag2
+    opening the file without ``metadata.yaml``) would get none.  Where rosbags' MCAP writer
+    is not laid out as expected, its own writer is used (the hash only in metadata.yaml).
+    """
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    try:
+        from rosbags.rosbag2 import storage_mcap as sm
+        base, channel, write_string, write_channel = (
+            sm.McapWriter, sm.Channel, sm.write_string, sm.write_channel)
+    except (ImportError, AttributeError):
+        writer = Writer(path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        writer.open()
+        return writer
+
+    class Storage(base):
+        def add_connection(self, connection: Any, offered_qos_profiles: str) -> None:
+            meta = io.BytesIO()
+            for key, value in (('offered_qos_profiles', offered_qos_profiles),
+                               ('topic_type_hash', connection.digest)):
+                write_string(meta, key)
+                write_string(meta, value)
+            self.channels.append(channel(connection.id, connection.msgtype, connection.topic,
+                                         connection.ext.serialization_format,
+                                         meta.getvalue()))
+            self.channel_stats[connection.id] = 0
+            write_channel(self.chunk.bio, self.channels[-1], self.schemas)
+
+    class HashWriter(Writer):
+        STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: Storage}
+
+    writer = HashWriter(path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+    writer.open()
+    return writer
+
+
 class BagWriter(RecordingWriter):
     """A rosbag2 directory in MCAP storage with the ``vibration`` and ``fault_state`` topics."""
 
@@ -74,16 +117,13 @@ class BagWriter(RecordingWriter):
         self._mon = None
 
     def begin(self, info: RunInfo) -> None:
-        from rosbags.rosbag2 import StoragePlugin, Writer
         from rosbags.typesys import get_typestore, Stores
         if self.path.exists():
             raise FileExistsError(f'{self.path} exists already: a bag is a new directory')
         self.info = info
         store = get_typestore(Stores.ROS2_JAZZY)
         self._store = store
-        self._writer = Writer(self.path, version=BAG_VERSION,
-                              storage_plugin=StoragePlugin.MCAP)
-        self._writer.open()
+        self._writer = open_bag(self.path)
         self._vib = self._writer.add_connection(
             VIBRATION_TOPIC, MSGTYPE, typestore=store,
             offered_qos_profiles=[_qos(False, False, 5)])

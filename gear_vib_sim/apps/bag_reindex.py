@@ -57,11 +57,10 @@ def reindex(bag: str | Path) -> dict[str, int]:
     readable.
     """
     from mcap.records import Channel, Message, Schema
-    from rosbags.rosbag2 import StoragePlugin, Writer
     from rosbags.rosbag2.metadata import parse_qos
     from rosbags.typesys import get_typestore, Stores
 
-    from .bag import BAG_VERSION
+    from .bag import open_bag
 
     bag = Path(bag)
     files = sorted(bag.glob('*.mcap'))
@@ -73,8 +72,7 @@ def reindex(bag: str | Path) -> dict[str, int]:
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir()
     out_dir = work / src.stem
-    writer = Writer(out_dir, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
-    writer.open()
+    writer = open_bag(out_dir)
     schemas: dict[int, Any] = {}
     conns: dict[int, Any] = {}
     counts: dict[str, int] = {}

@@ -135,9 +135,7 @@ def run(args: Any) -> int:
     """Run ``gear-vib record`` (arguments of :func:`gear_vib_sim.apps.cli.build_parser`)."""
     from pathlib import Path
 
-    from rosbags.rosbag2 import StoragePlugin, Writer
-
-    from .bag import BAG_VERSION
+    from .bag import open_bag
     from ..physics.params import ParameterError
     from ..ros.node_main import run_node
 
@@ -153,8 +151,7 @@ def run(args: Any) -> int:
         else list(DEFAULT_TOPICS)
     if not topics:
         raise ParameterError('--topics', 'names no topic')
-    writer = Writer(out, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
-    writer.open()
+    writer = open_bag(out)
     made: list[Recorder] = []
 
     def make() -> Recorder:
