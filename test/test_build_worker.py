@@ -29,7 +29,8 @@ import threading
 import time
 
 from busy import busy_machine
-from gear_vib_sim.ros.build_worker import BuildWorker, MOVE_AFTER_S
+from gear_vib_sim.ros.build_worker import (_received, _timed, BuildWorker, BY_FILE_BYTES,
+                                           MOVE_AFTER_S)
 import pytest
 
 pytestmark = pytest.mark.timeout(120)
@@ -252,6 +253,19 @@ def big(n_bytes):
     """Return an array of ``n_bytes`` bytes, filled with a pattern."""
     import numpy as np
     return np.arange(n_bytes // 8, dtype=np.float64)
+
+
+def test_a_large_result_comes_back_through_a_file_only(tmp_path):
+    """Over BY_FILE_BYTES the worker's answer is a file (read once, then removed)."""
+    import numpy as np
+    by_file, path, _ = _timed(str(tmp_path), big, BY_FILE_BYTES + 8)
+    assert by_file and os.path.getsize(path) > BY_FILE_BYTES
+    out, _ = _received((by_file, path, 0.0))
+    assert out.shape == ((BY_FILE_BYTES + 8) // 8,) and not os.path.exists(path)
+    by_file, small, _ = _timed(str(tmp_path), big, BY_FILE_BYTES // 2)
+    assert not by_file and small.shape == (BY_FILE_BYTES // 16,)
+    assert os.listdir(tmp_path) == []
+    assert np.array_equal(out[-2:], [(BY_FILE_BYTES + 8) // 8 - 2, (BY_FILE_BYTES + 8) // 8 - 1])
 
 
 def test_a_large_result_comes_back_whole_and_leaves_no_file(worker):

@@ -27,13 +27,11 @@ would take over a minute.  A process may lower its own priority but never raise 
 worker that a waiting build has starved of the CPU (less than ``STARVED_SHARE`` of a core
 over ``STARVED_AFTER_S``, judged once the build has waited ``MOVE_AFTER_S``) is replaced by a
 new one at the node's own priority: the build starts again there, gets its fair share, and
-that worker goes back to nice 19 once the build is done.  The wait before a move is what
-keeps a packed fleet in real time: there the builds of a process queue in its worker and
-get 10-20 % of a core, slowed but done within a few seconds (0.6-4.2 s in the N = 32 runs of
-docs/fleet.md); moved after 5 s, two of them ran at priority 0 beside the monitors and an
-alarm took 762 ms.  A worker starved to a few per cent (test_fuzz under a busy machine: 4.5 %,
-a 0.87 CPU s build in 19 s) is still moved, after 10 s.  The OS scheduler does the
-scheduling; this only picks a priority.
+that worker goes back to nice 19 once the build is done.  The wait before a move leaves a
+build that is slowed, not starved, in the background: in a packed fleet the builds of a
+process queue in its worker, get 10-20 % of a core and are done within a few seconds
+(docs/fleet.md, "The build worker's priority"), and moved to priority 0 they would compete
+with the monitors.  The OS scheduler does the scheduling; this only picks a priority.
 
 A worker that dies (killed, out of memory) is replaced and the build tried once more.
 Spawned (no fork of a process with DDS threads), ignoring SIGINT, killed with its parent.
@@ -195,8 +193,13 @@ class BuildWorker:
         shutil.rmtree(self._dir, ignore_errors=True)
 
 
+def _procs(pool: ProcessPoolExecutor) -> list[Any]:
+    """Return the pool's worker processes (CPython's ``_processes``; none once shut down)."""
+    return list((getattr(pool, '_processes', None) or {}).values())
+
+
 def _end(pool: ProcessPoolExecutor, wait: bool = False) -> None:
-    procs = list((getattr(pool, '_processes', None) or {}).values())
+    procs = _procs(pool)
     for proc in procs:
         proc.terminate()
     for proc in procs:
@@ -209,7 +212,7 @@ def _end(pool: ProcessPoolExecutor, wait: bool = False) -> None:
 
 
 def _alive(pool: ProcessPoolExecutor) -> bool:
-    return any(p.is_alive() for p in list((getattr(pool, '_processes', None) or {}).values()))
+    return any(p.is_alive() for p in _procs(pool))
 
 
 def _unblock(pool: ProcessPoolExecutor) -> None:
@@ -233,12 +236,12 @@ def _unblock(pool: ProcessPoolExecutor) -> None:
 
 
 def _pids(pool: ProcessPoolExecutor) -> list[int]:
-    return [p.pid for p in list((getattr(pool, '_processes', None) or {}).values())]
+    return [p.pid for p in _procs(pool)]
 
 
 def _exit_codes(pool: ProcessPoolExecutor) -> list[Any]:
     """Return the exit codes of a pool's dead worker (waited for up to 1 s: reaped)."""
-    procs = list((getattr(pool, '_processes', None) or {}).values())
+    procs = _procs(pool)
     for proc in procs:
         proc.join(timeout=1.0)
     return [p.exitcode for p in procs]

@@ -28,7 +28,7 @@ import re
 import sys
 import threading
 
-__all__ = ['pin_blas_threads', 'keep_freed_memory', 'freeze_startup_objects']
+__all__ = ['pin_blas_threads', 'keep_freed_memory', 'freeze_startup_objects', 'exit_within']
 
 
 def pin_blas_threads() -> None:
