@@ -185,7 +185,12 @@ def test_a_build_waiting_when_the_worker_is_closed_ends_at_once():
 
 
 def test_builds_of_several_threads_queue_and_all_move_together(worker):
-    """The builds of a fleet process's simulators: one worker, each build answered."""
+    """
+    The builds of a fleet process's simulators: one worker, each build answered.
+
+    Those queued behind the moved build finish in the same new worker (it goes back to
+    nice 19 only when no build waits), whichever of them the move happened to.
+    """
     log = Log()
     first, _ = worker.run(burn, 0.0, log=log)
     results = {}
@@ -203,6 +208,24 @@ def test_builds_of_several_threads_queue_and_all_move_together(worker):
     assert first[0] not in pids and len(pids) == 1, pids   # all built by the new worker
     assert log.warnings and all('starts again' in w for w in log.warnings), log.warnings
     assert all(cpu_s >= 0.3 for _, cpu_s in results.values())
+
+
+def burn_then_fail(cpu_s):
+    burn(cpu_s)
+    raise ValueError('crack_depth_m: a build error after the CPU')
+
+
+def test_a_moved_build_that_fails_still_sends_its_worker_back_to_19(worker):
+    log = Log()
+    worker.run(burn, 0.0, log=log)
+    with busy_machine():
+        with pytest.raises(ValueError, match='crack_depth_m'):
+            worker.run(burn_then_fail, 0.5, log=log)
+    assert log.warnings and 'starts again' in log.warnings[0], log.warnings
+    deadline = time.monotonic() + 10
+    while nice_of(worker.pids()) != [19] and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert nice_of(worker.pids()) == [19]
 
 
 def die_while_sending(marker):

@@ -72,6 +72,7 @@ class BuildWorker:
         self._lock = threading.Lock()
         self._retired: set[int] = set()     # ids of the pools ended here (not deaths)
         self._boosted: Any = None           # the pool at the node's priority, if any
+        self._waiting = 0                   # builds in run() now
         self._closed = False
         shm = '/dev/shm'                    # in memory where there is one
         self._dir = tempfile.mkdtemp(prefix='gear_vib_build_',
@@ -94,7 +95,28 @@ class BuildWorker:
         ``log``: an rclpy logger for the warnings (a worker that died, a build moved);
         ``give_up()`` true: a worker that died is not replaced (the node is stopping).
         Raises what ``fn`` raises, or BrokenProcessPool when the worker died twice.
+
+        A worker at the node's priority (a starved build moved there) goes back to nice 19
+        once no build waits any more: builds queued behind the moved one finish there
+        rather than starve again.
         """
+        with self._lock:
+            self._waiting += 1
+        try:
+            return self._run(fn, args, log, give_up)
+        finally:
+            with self._lock:
+                self._waiting -= 1
+                if self._waiting == 0 and self._boosted is not None:
+                    boosted, self._boosted = self._boosted, None
+                    if boosted is self._pool:
+                        try:
+                            boosted.submit(_background)
+                        except (BrokenProcessPool, RuntimeError):
+                            pass
+
+    def _run(self, fn: Callable, args: tuple, log: Any,
+             give_up: Callable[[], bool]) -> tuple[Any, float]:
         died = 0
         while True:
             with self._lock:
@@ -119,13 +141,6 @@ class BuildWorker:
                                 f'{_exit_codes(pool)}); starting a new one')
                 self._replace(pool, BACKGROUND_NICE)
                 continue
-            with self._lock:
-                if pool is self._boosted:      # the starved build is done: background again
-                    self._boosted = None
-                    try:
-                        pool.submit(_background)
-                    except (BrokenProcessPool, RuntimeError):
-                        pass
             return out
 
     def _wait(self, pool: ProcessPoolExecutor, fut, log: Any) -> tuple[Any, float]:
