@@ -188,26 +188,54 @@ def test_builds_of_several_threads_queue_and_all_move_together(worker):
     """
     The builds of a fleet process's simulators: one worker, each build answered.
 
-    Those queued behind the moved build finish in the same new worker (it goes back to
-    nice 19 only when no build waits), whichever of them the move happened to.
+    Five builds: more than the pool's call queue holds, so some are still pending in the
+    pool when the move ends it (cancelled there, not failed) and must be submitted again
+    like the others.  Those queued behind the moved build finish in the same new worker
+    (it goes back to nice 19 only when no build waits), whichever thread made the move
+    and whichever ends first: the new worker outlives the thread that started it.
     """
     log = Log()
     first, _ = worker.run(burn, 0.0, log=log)
-    results = {}
+    results, errors = {}, []
 
     def build(i):
-        results[i] = worker.run(burn, 0.3, log=log)
+        try:
+            results[i] = worker.run(burn, 0.3, log=log)
+        except BaseException as err:  # noqa: B036 - reported below, not lost in a thread
+            errors.append(repr(err))
     with busy_machine():
-        threads = [threading.Thread(target=build, args=(i,), daemon=True) for i in range(3)]
+        threads = [threading.Thread(target=build, args=(i,), daemon=True) for i in range(5)]
         for t in threads:
             t.start()
         for t in threads:
             t.join(timeout=90)
-    assert sorted(results) == [0, 1, 2]
+    assert not errors and sorted(results) == [0, 1, 2, 3, 4], (errors, log.warnings)
     pids = {pid for (pid, _), _ in results.values()}
-    assert first[0] not in pids and len(pids) == 1, pids   # all built by the new worker
+    assert first[0] not in pids and len(pids) == 1, (pids, log.warnings)  # the new worker
     assert log.warnings and all('starts again' in w for w in log.warnings), log.warnings
     assert all(cpu_s >= 0.3 for _, cpu_s in results.values())
+
+
+def test_a_worker_outlives_the_thread_that_started_it(worker):
+    """
+    A worker started from a thread that then ends stays (a move is made by a build's thread).
+
+    Linux sends a process's parent-death signal when the *thread* that started it ends, not
+    the process; the workers are started by one thread that lasts as long as this process.
+    """
+    log = Log()
+    pids = []
+
+    def move_and_build():
+        worker._replace(worker._pool, None)     # what a move does, from this thread
+        pids.append(worker.run(burn, 0.0, log=log)[0][0])
+    t = threading.Thread(target=move_and_build)
+    t.start()
+    t.join(timeout=60)
+    time.sleep(1.0)                             # a parent-death signal would be here by now
+    (pid, _), _ = worker.run(burn, 0.0, log=log)
+    assert pids == [pid] and worker.pids() == [pid], (pids, pid, worker.pids())
+    assert not log.warnings, log.warnings
 
 
 def burn_then_fail(cpu_s):

@@ -34,11 +34,13 @@ process queue in its worker, get 10-20 % of a core and are done within a few sec
 with the monitors.  The OS scheduler does the scheduling; this only picks a priority.
 
 A worker that dies (killed, out of memory) is replaced and the build tried once more.
-Spawned (no fork of a process with DDS threads), ignoring SIGINT, killed with its parent.
+Spawned (no fork of a process with DDS threads) by one thread that lasts as long as the
+node's process, ignoring SIGINT, killed with its parent.
 """
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor, TimeoutError as FutureTimeout
+from concurrent.futures import (CancelledError, ProcessPoolExecutor, ThreadPoolExecutor,
+                                TimeoutError as FutureTimeout)
 from concurrent.futures.process import BrokenProcessPool
 import ctypes
 import multiprocessing
@@ -81,11 +83,17 @@ class BuildWorker:
 
     @staticmethod
     def _start(nice: int | None) -> ProcessPoolExecutor:
-        pool = ProcessPoolExecutor(max_workers=1,
-                                   mp_context=multiprocessing.get_context('spawn'),
-                                   initializer=_worker_init, initargs=(os.getpid(), nice))
-        pool.submit(_worker_ready)
-        return pool
+        """
+        Start a worker at ``nice``, from the one thread that starts them (:data:`_STARTER`).
+
+        Linux sends a parent-death signal when the *thread* that started the process ends
+        (prctl(2)), so a worker started by a build's thread (a move) would be killed with
+        that thread; the starter lasts as long as this process.
+        """
+        try:
+            return _STARTER.submit(_start_pool, nice).result()
+        except RuntimeError:                  # the interpreter is exiting: no new threads
+            return _start_pool(nice)
 
     def run(self, fn: Callable, *args: Any, log: Any = None,
             give_up: Callable[[], bool] = lambda: False) -> tuple[Any, float]:
@@ -126,11 +134,11 @@ class BuildWorker:
             try:
                 fut = pool.submit(_timed, self._dir, fn, *args)
                 out = _received(self._wait(pool, fut, log))
-            except (BrokenProcessPool, RuntimeError) as err:
+            except (BrokenProcessPool, CancelledError, RuntimeError) as err:
                 with self._lock:
                     ended_here = id(pool) in self._retired
-                if ended_here:
-                    continue                   # moved to a new worker: submit there
+                if ended_here:     # moved to a new worker: submit there (this one failed
+                    continue       # the build, or cancelled it where it was still pending)
                 if not isinstance(err, BrokenProcessPool):
                     raise                      # RuntimeError: submitted after a shutdown
                 died += 1
@@ -206,6 +214,18 @@ class BuildWorker:
             self._closed = True
         _end(pool, wait=True)
         shutil.rmtree(self._dir, ignore_errors=True)
+
+
+def _start_pool(nice: int | None) -> ProcessPoolExecutor:
+    """Start a pool of one worker at ``nice`` (its process is spawned by this thread)."""
+    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context('spawn'),
+                               initializer=_worker_init, initargs=(os.getpid(), nice))
+    pool.submit(_worker_ready)              # spawns the process now, in this thread
+    return pool
+
+
+# The thread that starts every worker of this process (see BuildWorker._start).
+_STARTER = ThreadPoolExecutor(max_workers=1, thread_name_prefix='build-worker-starter')
 
 
 def _procs(pool: ProcessPoolExecutor) -> list[Any]:
