@@ -189,9 +189,9 @@ def test_healthy_ok_after_the_baseline_and_no_false_alarm(pair, probe):
     st = v.statuses()
     checks = [c for c in st if c != 'input']
     assert len(checks) == 14, st
-    # best-effort delivery may drop a message now and then (a start-up burst, a loaded
-    # machine): counted as lost samples, a loss rate far below max_loss_fraction, so the
-    # input stays OK; no other kind of bad input
+    # best-effort delivery may drop a message now and then (a loaded machine): counted as
+    # lost samples, a loss rate far below max_loss_fraction, so the input stays OK; no
+    # other kind of bad input
     inp = v.kv('input')
     bad = {k: int(x) for k, x in inp.items() if k.startswith('bad input') and x != '0'}
     assert set(bad) <= {'bad input: gap in the time channel (messages)'}, bad

@@ -22,6 +22,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import time
 
 from gear_vib_sim.physics.params import DEFAULT_CHANNELS
 from gear_vib_sim.signal_processing.stream import to_arrays
@@ -107,6 +108,35 @@ def test_sample_count_follows_the_wall_clock(sim, probe):
     span = stamps[-1] - stamps[0]
     assert span > 5.0
     assert abs(tail - head) < 0.03 * span, (head, tail, span)
+
+
+def test_the_stream_starts_on_time_not_with_a_burst(probe):
+    """
+    Each of the first messages goes out when its last sample is due, message 0 included.
+
+    The clock starts when the node starts publishing (its first timer tick), not when its
+    construction ends: the executor's set-up comes between (0.15-0.2 s), and a clock that
+    ran meanwhile made the first tick publish everything due by then in one burst, which
+    a best-effort reader's transport can drop.  Due: the stamp's ``t0_ns`` (ROS time, the
+    system clock) plus the message's end over the sample rate.
+    """
+    for attempt in range(3):       # the probe must hear message 0: matched too late, again
+        topic = f'/t_start{attempt}/vibration'
+        msgs = probe.listen(topic, QoSProfile(depth=100,
+                                              reliability=ReliabilityPolicy.BEST_EFFORT))
+        with NodeProcess('simulator_node', '-r', f'__ns:=/t_start{attempt}'):
+            assert probe.spin_until(lambda: len(msgs) >= 10, 30), 'no vibration messages'
+        stamps = [block_of(m).stamp for m in msgs[:10]]
+        if stamps[0].first_index == 0:
+            break
+    assert stamps[0].first_index == 0, 'the probe missed the start of the stream 3 times'
+    # the probe's receive times (monotonic) on the system clock
+    to_system = time.time() - time.monotonic()
+    received = [to_system + t for t in probe.stamps[topic][:10]]
+    late = [r - (st.t0_ns * 1e-9 + (st.first_index + 1024) / FS)
+            for r, st in zip(received, stamps)]
+    # 2-10 ms measured; 120-200 ms for message 0 when the clock started at construction
+    assert max(late) < 0.05, [f'{x * 1e3:.0f} ms' for x in late]
 
 
 def test_rejected_updates_say_why_and_change_nothing(sim, probe):

@@ -178,16 +178,18 @@ class SimulatorNode(Node):
         self._fault_timer = self.create_timer(run['fault_state_period_s'],
                                               self._publish_fault_state)
         self._ready = True
-        # the clock starts now, not when the model build began: no burst of late messages
+        # a driven node's owner starts its clock; this node's own clock starts at its first
+        # timer tick (_tick), when the executor spins: started at the end of construction,
+        # it had run 0.15-0.2 s by then (the executor's set-up, gc.freeze) and the first
+        # tick published the 30-40 messages due meanwhile at once, a burst in which a
+        # best-effort reader lost messages
         self._pacer = Pacer(self._sim.sample_rate, run['real_time_factor'], time.monotonic())
-        self._publish_fault_state()
-        if not driven:
-            self._produce()
+        self._started = driven
+        if driven:
+            self._publish_fault_state()
         self._stop = threading.Event()
         self._producer = threading.Thread(target=self._produce_loop, name='produce',
                                           daemon=True)
-        if not driven:
-            self._producer.start()
         self.get_logger().info(
             f'publishing {len(self._channels) + len(ALWAYS)} channels at '
             f'{self._sim.sample_rate:g} Hz, {self._samples_per_message()} samples per message '
@@ -197,8 +199,8 @@ class SimulatorNode(Node):
         """
         Start the stream now (when driven: its owner's loop starts).
 
-        Sample 0 is stamped now and due now, as a node's own start does at the end of
-        its construction; a driven node computes nothing before.
+        Sample 0 is stamped now and due now, as a node's own start does at its first
+        timer tick; a driven node computes nothing before.
         """
         self._t0_ns = self.get_clock().now().nanoseconds
         with self._lock:
@@ -268,7 +270,17 @@ class SimulatorNode(Node):
         return min(max(period, 0.002), 0.02)
 
     def _tick(self) -> None:
-        """Timer (executor thread): set back what could not run, publish what is due."""
+        """
+        Timer (executor thread): set back what could not run, publish what is due.
+
+        The first tick of a node that is not driven starts the stream: the clock, the
+        first messages, the producer thread.
+        """
+        if not self._started:
+            self._started = True
+            self.start_clock()
+            self._produce()
+            self._producer.start()
         self._run_set_backs()
         with self._lock:
             due = self._pacer.due(time.monotonic())
