@@ -30,7 +30,7 @@ import time
 
 from busy import busy_machine
 from gear_vib_sim.ros.build_worker import (_received, _timed, BuildWorker, BY_FILE_BYTES,
-                                           MOVE_AFTER_S)
+                                           MOVE_AFTER_S, STARVED_AFTER_S)
 import pytest
 
 pytestmark = pytest.mark.timeout(120)
@@ -80,8 +80,20 @@ def nice_of(pids):
     return [os.getpriority(os.PRIO_PROCESS, p) for p in pids]
 
 
+# The tests of what a move does judge at the first window (STARVED_AFTER_S); the rule's own
+# wait, MOVE_AFTER_S, is tested with the default worker (test_a_starved_build_moves_...).
+QUICK_S = STARVED_AFTER_S
+
+
 @pytest.fixture
 def worker():
+    w = BuildWorker(move_after_s=QUICK_S)
+    yield w
+    w.close()
+
+
+@pytest.fixture
+def default_worker():
     w = BuildWorker()
     yield w
     w.close()
@@ -95,7 +107,9 @@ def test_the_worker_runs_at_nice_19_and_returns_the_result_and_its_cpu_time(work
     assert log.warnings == []
 
 
-def test_a_starved_build_moves_to_a_worker_at_this_priority_which_goes_back_to_19(worker):
+def test_a_starved_build_moves_to_a_worker_at_this_priority_which_goes_back_to_19(
+        default_worker):
+    worker = default_worker
     log = Log()
     first, _ = worker.run(burn, 0.0, log=log)
     with busy_machine():
@@ -124,7 +138,7 @@ def test_a_build_that_waits_without_the_cpu_is_not_moved(worker):
     log = Log()
     first, _ = worker.run(burn, 0.0, log=log)
     with busy_machine():
-        pid, cpu_s = worker.run(nap, MOVE_AFTER_S + 3.0, log=log)
+        pid, cpu_s = worker.run(nap, QUICK_S + 3.0, log=log)
     assert pid == first[0] and log.warnings == [] and cpu_s < 0.5
 
 

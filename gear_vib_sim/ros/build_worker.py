@@ -70,7 +70,8 @@ class BuildWorker:
     once; they queue in the one worker.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, move_after_s: float = MOVE_AFTER_S) -> None:
+        self._move_after_s = move_after_s   # MOVE_AFTER_S; shorter in the unit tests
         self._lock = threading.Lock()
         self._retired: set[int] = set()     # ids of the pools ended here (not deaths)
         self._boosted: Any = None           # the pool at the node's priority, if any
@@ -157,7 +158,8 @@ class BuildWorker:
 
         Starved: over the last ``STARVED_AFTER_S`` it had less than ``STARVED_SHARE`` of a
         core while it was ready to run at nearly every look (not while it waited, for a pipe
-        say), and the build has waited ``MOVE_AFTER_S`` (a slowed build is left to finish).
+        say), and the build has waited ``move_after_s`` (``MOVE_AFTER_S``; a slowed build is
+        left to finish).
         """
         since, (cpu0, _) = time.monotonic(), _stat(_pids(pool))
         submitted = since
@@ -178,7 +180,7 @@ class BuildWorker:
             share = (cpu - cpu0) / (now - since) if cpu is not None and cpu0 is not None \
                 else 1.0
             if (share < STARVED_SHARE and ready >= 0.8 * looks
-                    and now - submitted >= MOVE_AFTER_S
+                    and now - submitted >= self._move_after_s
                     and _niceness(pool) > os.getpriority(os.PRIO_PROCESS, 0)):
                 if log is not None:
                     log.warning(f'the build worker had {100 * share:.1f} % of a core for '
