@@ -116,8 +116,8 @@ def test_the_stream_starts_on_time_not_with_a_burst(probe):
 
     The clock starts when the node starts publishing (its first timer tick), not when its
     construction ends: the executor's set-up comes between (0.15-0.2 s), and a clock that
-    ran meanwhile made the first tick publish everything due by then in one burst, which
-    a best-effort reader's transport can drop.  Due: the stamp's ``t0_ns`` (ROS time, the
+    ran meanwhile would make the first tick publish everything due by then in one burst,
+    which a best-effort reader's transport can drop.  Due: the stamp's ``t0_ns`` (ROS time, the
     system clock) plus the message's end over the sample rate.
     """
     for attempt in range(3):       # the probe must hear message 0: matched too late, again
@@ -135,7 +135,7 @@ def test_the_stream_starts_on_time_not_with_a_burst(probe):
     received = [to_system + t for t in probe.stamps[topic][:10]]
     late = [r - (st.t0_ns * 1e-9 + (st.first_index + 1024) / FS)
             for r, st in zip(received, stamps)]
-    # 2-10 ms measured; 120-200 ms for message 0 when the clock started at construction
+    # 2-10 ms measured; 120-200 ms for message 0 with the clock started at construction
     assert max(late) < 0.05, [f'{x * 1e3:.0f} ms' for x in late]
 
 

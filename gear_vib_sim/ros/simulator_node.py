@@ -179,10 +179,10 @@ class SimulatorNode(Node):
                                               self._publish_fault_state)
         self._ready = True
         # a driven node's owner starts its clock; this node's own clock starts at its first
-        # timer tick (_tick), when the executor spins: started at the end of construction,
-        # it had run 0.15-0.2 s by then (the executor's set-up, gc.freeze) and the first
-        # tick published the 30-40 messages due meanwhile at once, a burst in which a
-        # best-effort reader lost messages
+        # timer tick (_tick), when the executor spins.  A clock started here would have run
+        # 0.15-0.2 s by then (the executor's set-up, gc.freeze), and the first tick would
+        # publish the 30-40 messages due meanwhile at once: a burst in which a best-effort
+        # reader's transport drops messages
         self._pacer = Pacer(self._sim.sample_rate, run['real_time_factor'], time.monotonic())
         self._started = driven
         if driven:
