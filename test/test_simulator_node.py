@@ -117,26 +117,38 @@ def test_the_stream_starts_on_time_not_with_a_burst(probe):
     The clock starts when the node starts publishing (its first timer tick), not when its
     construction ends: the executor's set-up comes between (0.15-0.2 s), and a clock that
     ran meanwhile would make the first tick publish everything due by then in one burst,
-    which a best-effort reader's transport can drop.  Due: the stamp's ``t0_ns`` (ROS time, the
-    system clock) plus the message's end over the sample rate.
+    which a best-effort reader's transport can drop.
+
+    Two views.  The node's own ``timing:`` line at its stop: no message, message 0
+    included, later than 50 ms.  The probe's: each of the first 10 messages it received
+    arrived 0 to 50 ms after its due time, from the stamp's ``t0_ns`` (ROS time, the system
+    clock) plus the message's end over the sample rate.  Discovery of a new publisher can
+    take over a second (1 in 3 starts measured), so up to 3 nodes are started until the
+    probe hears one from message 0; otherwise its view covers the messages after it.
     """
-    for attempt in range(3):       # the probe must hear message 0: matched too late, again
+    for attempt in range(3):
         topic = f'/t_start{attempt}/vibration'
         msgs = probe.listen(topic, QoSProfile(depth=100,
                                               reliability=ReliabilityPolicy.BEST_EFFORT))
-        with NodeProcess('simulator_node', '-r', f'__ns:=/t_start{attempt}'):
+        node = NodeProcess('simulator_node', '-r', f'__ns:=/t_start{attempt}')
+        try:
             assert probe.spin_until(lambda: len(msgs) >= 10, 30), 'no vibration messages'
+        finally:
+            node.stop()
+        timing = re.search(r'timing: (\d+) messages;.* max ([0-9.]+) ms;', node.err())
+        assert timing and int(timing.group(1)) >= 1, node.err()[-2000:]   # from message 0
+        # 2-10 ms measured; message 0 120-200 ms late with the clock started at construction
+        assert float(timing.group(2)) < 50.0, timing.group(0)
         stamps = [block_of(m).stamp for m in msgs[:10]]
         if stamps[0].first_index == 0:
             break
-    assert stamps[0].first_index == 0, 'the probe missed the start of the stream 3 times'
     # the probe's receive times (monotonic) on the system clock
     to_system = time.time() - time.monotonic()
     received = [to_system + t for t in probe.stamps[topic][:10]]
     late = [r - (st.t0_ns * 1e-9 + (st.first_index + 1024) / FS)
             for r, st in zip(received, stamps)]
-    # 2-10 ms measured; 120-200 ms for message 0 with the clock started at construction
-    assert max(late) < 0.05, [f'{x * 1e3:.0f} ms' for x in late]
+    # none before it is due: a t0_ns later than the stream's real start would show here
+    assert -0.002 < min(late) and max(late) < 0.05, [f'{x * 1e3:.0f} ms' for x in late]
 
 
 def test_rejected_updates_say_why_and_change_nothing(sim, probe):

@@ -92,9 +92,10 @@ class BuildWorker:
         that thread; the starter lasts as long as this process.
         """
         try:
-            return _STARTER.submit(_start_pool, nice).result()
+            started = _STARTER.submit(_start_pool, nice)
         except RuntimeError:                  # the interpreter is exiting: no new threads
             return _start_pool(nice)
+        return started.result()
 
     def run(self, fn: Callable, *args: Any, log: Any = None,
             give_up: Callable[[], bool] = lambda: False) -> tuple[Any, float]:
